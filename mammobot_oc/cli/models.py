@@ -1,0 +1,48 @@
+"""``mammobot-oc models``: the five models' predictions for a few configurations, with units."""
+
+from __future__ import annotations
+
+import itertools
+import warnings
+
+import numpy as np
+
+from ..models import get_model, model_names
+from ..params import ParamWarning, load_robot_params
+
+
+def register(sub) -> None:
+    p = sub.add_parser("models", help="print every model's curvature for a few configurations",
+                       description="Evaluate every registered model on a grid of everted lengths, "
+                                   "tendon displacements and gauge pressures, and print a table.")
+    p.add_argument("--params", default="paper",
+                   help="robot parameter set: 'paper' (Table I) or a YAML file (default: paper)")
+    p.add_argument("--length-mm", type=float, nargs="+", default=[40.0, 80.0])
+    p.add_argument("--tendon-mm", type=float, nargs="+", default=[0.0, 1.0, 3.0],
+                   help="tendon displacement l - l_t0 in mm")
+    p.add_argument("--pressure-kpa", type=float, nargs="+", default=[4.0, 34.0],
+                   help="gauge pressure in kPa (the rig's 105/135 kPa absolute is about 4/34 gauge)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ParamWarning)
+        params = load_robot_params(args.params)
+    for w in caught:
+        print(f"warning: {w.message}")
+    names = model_names()
+    models = [get_model(name, params) for name in names]
+    print(f"\ncurvature kappa [1/m] predicted by each model (parameters: {args.params})")
+    header = f"{'l [mm]':>7} {'dl_t [mm]':>9} {'P [kPa g]':>9} " + " ".join(f"{n:>9}" for n in names)
+    print(header)
+    print("-" * len(header))
+    for l_mm, d_mm, p_kpa in itertools.product(args.length_mm, args.tendon_mm, args.pressure_kpa):
+        if d_mm >= l_mm:
+            raise ValueError(f"tendon displacement {d_mm} mm must be below the length {l_mm} mm")
+        l, l_t0, P = l_mm * 1e-3, (l_mm - d_mm) * 1e-3, p_kpa * 1e3
+        values = [float(m.curvature(l, l_t0, P)) for m in models]
+        print(f"{l_mm:7.1f} {d_mm:9.2f} {p_kpa:9.1f} " + " ".join(f"{v:9.3f}" for v in values))
+    print("\nK1/K2 ignore pressure; M1-M3 are the printed virtual-work models (Table I values), "
+          "which bend at zero pull (PAPER_NOTES item 7).")
+    return 0
