@@ -1,0 +1,21 @@
+"""Identification: curvature datasets in, fitted model parameters with uncertainty out.
+
+::
+
+    from mammobot_oc.identification import load_curvature_dataset, fit_model
+    ds = load_curvature_dataset("datasets/curvature_sweep/curvature_sweep.csv")
+    result = fit_model("M2", ds)          # Gauss-Newton / Levenberg-Marquardt on CasADi Functions
+    print(result.table())
+
+Layers: :mod:`.datasets` (schema, loading, validation, saving), :mod:`.fitter` (least squares on
+CasADi residual Functions), :mod:`.results` (result objects), :mod:`.crossval` (k-fold),
+:mod:`.study` (the Table II study and Fig. 5).
+"""
+
+from .datasets import (COLUMNS, SCHEMA, ColumnSpec, CurvatureDataset, DatasetError,
+                       curvature_metadata, load_curvature_dataset, save_curvature_dataset,
+                       validate_curvature_frame)
+
+__all__ = ["COLUMNS", "SCHEMA", "ColumnSpec", "CurvatureDataset", "DatasetError",
+           "curvature_metadata", "load_curvature_dataset", "save_curvature_dataset",
+           "validate_curvature_frame"]
