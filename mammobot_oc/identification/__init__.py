@@ -19,3 +19,13 @@ from .datasets import (COLUMNS, SCHEMA, ColumnSpec, CurvatureDataset, DatasetErr
 __all__ = ["COLUMNS", "SCHEMA", "ColumnSpec", "CurvatureDataset", "DatasetError",
            "curvature_metadata", "load_curvature_dataset", "save_curvature_dataset",
            "validate_curvature_frame"]
+from .fitter import (DEFAULT_BOUNDS, START_RANGES, FitOptions, LeastSquaresProblem, fit_model,
+                     fold_assignment, least_squares_problem)
+from .results import FitResult, SolverStats, results_frame
+from .study import (PAPER_TABLE_II_MAE_PER_M, SHIPPED_DATASET, StudyConfig, Table2Study,
+                    default_dataset_path, run_table2)
+
+__all__ += ["DEFAULT_BOUNDS", "START_RANGES", "FitOptions", "LeastSquaresProblem", "fit_model",
+            "fold_assignment", "least_squares_problem", "FitResult", "SolverStats",
+            "results_frame", "PAPER_TABLE_II_MAE_PER_M", "SHIPPED_DATASET", "StudyConfig",
+            "Table2Study", "default_dataset_path", "run_table2"]

@@ -13,6 +13,7 @@ from .geometry import (cc_inverse, cc_inverse_function, cc_tip, cc_tip_function,
 from .paper import Model
 from .registry import (PAPER_MODELS, ModelEntry, get_model, model_entries, model_names,
                        register_model)
+from . import consistent  # registers the consistent energy model "MC" (beyond the paper)
 
 __all__ = ["cc_inverse", "cc_inverse_function", "cc_tip", "cc_tip_function", "sinc", "versinc",
            "Model", "PAPER_MODELS", "ModelEntry", "get_model", "model_entries", "model_names",

@@ -1,0 +1,77 @@
+"""``mammobot-oc identify``: fit every model to a curvature dataset and reproduce Table II / Fig. 5."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+from ..identification.study import StudyConfig, run_table2
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "identify", help="fit every model to a curvature dataset (Table II, Fig. 5)",
+        description="Least-squares identification of every model (K1, K2, M1-M3 of the paper and "
+                    "the consistent model MC beyond it) on a curvature dataset in the schema of "
+                    "datasets/README.md. Prints Table II beside the paper's values and writes "
+                    "table2.csv, params.yaml, fits.json and fig5.png.")
+    p.add_argument("--data", metavar="FILE.csv",
+                   help="dataset CSV (with FILE.yaml beside it); default: the shipped "
+                        "datasets/curvature_sweep/curvature_sweep.csv")
+    p.add_argument("--config", metavar="FILE.yaml",
+                   help="study settings (e.g. identification/table2.yaml); flags override it")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: results/identification)")
+    p.add_argument("--models", nargs="+", metavar="NAME", help="models to fit (default: all six)")
+    p.add_argument("--residual", choices=("curvature", "tip"),
+                   help="fit residuals in curvature (default, as Table II) or tip position")
+    p.add_argument("--method", choices=("lm", "ipopt"), help="local solver (default: lm)")
+    p.add_argument("--multistart", type=int, metavar="N", help="extra local starts (default 4)")
+    p.add_argument("--folds", type=int, metavar="K", help="k of k-fold cross-validation (default 5)")
+    p.add_argument("--no-r-o", action="store_true", help="do not add the K2+r_o extra")
+    p.add_argument("--no-figure", action="store_true", help="do not draw fig5.png")
+    p.add_argument("--details", action="store_true", help="print every fit's full result table")
+    p.set_defaults(func=run)
+
+
+def _config(args) -> StudyConfig:
+    config = StudyConfig.from_yaml(args.config) if args.config else StudyConfig()
+    changes = {}
+    if args.data:
+        changes["data"] = args.data
+    if args.out:
+        changes["out"] = args.out
+    if args.models:
+        changes["models"] = tuple(args.models)
+    if args.no_r_o:
+        changes["fit_k2_offset"] = False
+    if args.no_figure:
+        changes["figure"] = False
+    option_changes = {k: v for k, v in (("residual", args.residual), ("method", args.method),
+                                        ("multistart", args.multistart), ("cv_folds", args.folds))
+                      if v is not None}
+    if option_changes:
+        changes["options"] = dataclasses.replace(config.options, **option_changes)
+    return dataclasses.replace(config, **changes)
+
+
+def run(args) -> int:
+    config = _config(args)
+    if config.data and not Path(config.data).is_file():
+        raise FileNotFoundError(f"{config.data}: no such dataset file")
+
+    def progress(message: str) -> None:
+        print(message, file=sys.stderr, flush=True)
+
+    study = run_table2(config, progress=progress)
+    paths = study.write()
+    print()
+    if args.details:
+        for r in study.results:
+            print(r.table())
+            print()
+    print(study.format())
+    print()
+    print(f"fitted {len(study.results)} models in {study.time_s:.2f} s; wrote "
+          + ", ".join(str(p) for p in paths.values()))
+    return 0

@@ -1,0 +1,506 @@
+"""Nonlinear least squares over a model's free parameters, on CasADi residual Functions.
+
+For a model with free parameters ``p`` (SI) the decision variables are ``z = log(p / p_ref)``: scaled
+to about 1 whatever the unit (E_t is about 1e10 Pa, EI_c about 1e-4 N m^2), positive by
+construction, with box bounds ``log(bounds / p_ref)``. One CasADi Function per (model, dataset size,
+residual kind), built once with ``model.forward.map(N)`` and cached, returns the weighted residuals
+``r``, their Jacobian ``J = dr/dz`` (algorithmic differentiation), the cost ``1/2 r^T r``, the
+gradient ``J^T r`` and the Gauss-Newton Hessian ``J^T J``. A projected Levenberg-Marquardt loop
+(Marquardt's diagonal scaling, Nielsen's damping update) solves the 2-3 parameter problems in a
+few milliseconds; IPOPT through ``casadi.nlpsol`` is an option. Multi-start screens a seeded set
+of log-uniform candidates with one batched cost evaluation and refines the best few.
+
+Residuals are model minus data, in curvature (1/m, as Table II) or, with ``residual="tip"``, in
+tip position (m) through the constant-curvature map. Weights select the training rows, so k-fold
+cross-validation reuses the same Function.
+
+Uncertainty: ``cov(p) = sigma^2 diag(p) (J^T J)^-1 diag(p)`` with ``sigma^2 = r^T r / (m - n_p)``
+(Gauss-Newton, linearised at the optimum); 95 % intervals ``p exp(-/+ t se_p / p)`` are the Wald
+intervals of ``z = log p`` with Student's t (always positive).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import weakref
+
+import casadi as ca
+import numpy as np
+from scipy import stats
+
+from ..models import Model, get_model
+from ..models.geometry import cc_tip_function
+from ..params import RobotParams
+from .datasets import CurvatureDataset, DatasetError
+from .results import FitResult, SolverStats
+
+__all__ = ["FitOptions", "DEFAULT_BOUNDS", "START_RANGES", "LeastSquaresProblem", "fit_model", "fold_assignment",
+           "least_squares_problem"]
+
+#: Hard bounds (SI) of the parameters the paper identifies; others get p_ref * [1e-3, 1e3].
+DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
+    "E_t": (1e3, 1e13), "E_c": (1e3, 1e13), "EI_c": (1e-10, 1.0), "r_o": (1e-7, 1e-2)}
+
+#: Ranges (SI) the multi-start draws its log-uniform candidates from: physically plausible values
+#: (NiTi E 40-75 GPa, notched-tube EI 3e-5 to 6e-4 N m^2, PHYSICS.md) widened by decades, and Table I.
+START_RANGES: dict[str, tuple[float, float]] = {
+    "E_t": (1e5, 3e11), "E_c": (1e5, 3e11), "EI_c": (1e-7, 1e-2), "r_o": (1e-5, 5e-3)}
+
+_METHODS = ("lm", "ipopt")
+_RESIDUALS = ("curvature", "tip")
+
+
+@dataclasses.dataclass(frozen=True)
+class FitOptions:
+    """Settings of a fit (frozen; unknown keys in :meth:`from_dict` are errors).
+
+    Parameters
+    ----------
+    residual : {"curvature", "tip"}
+        Residuals in curvature (1/m, as Table II) or in tip position (m; needs tip columns).
+    method : {"lm", "ipopt"}
+        Projected Levenberg-Marquardt on the Gauss-Newton Hessian (default) or IPOPT.
+    multistart : int
+        Local solves from the best screened candidates, besides the reference start (0: only it).
+    candidates : int
+        Log-uniform candidates screened by one batched cost evaluation.
+    max_iter, xtol, gtol
+        Iteration limit; step tolerance on ``z`` (relative to ``1 + |z|``); projected-gradient
+        tolerance relative to the initial cost.
+    cv_folds : int
+        k of k-fold cross-validation (0 or 1: none).
+    confidence : float
+        Level of the intervals.
+    seed : int
+        Seed of the multi-start candidates and of the fold assignment.
+    bounds : dict
+        Per-parameter (low, high) in SI, over :data:`DEFAULT_BOUNDS`.
+    start : dict
+        Per-parameter reference start in SI (default: the model's fixed values).
+    """
+
+    residual: str = "curvature"
+    method: str = "lm"
+    multistart: int = 4
+    candidates: int = 48
+    max_iter: int = 200
+    xtol: float = 1e-13
+    gtol: float = 1e-15
+    cv_folds: int = 5
+    confidence: float = 0.95
+    seed: int = 0
+    bounds: dict = dataclasses.field(default_factory=dict)
+    start: dict = dataclasses.field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.residual not in _RESIDUALS:
+            raise ValueError(f"FitOptions.residual must be one of {_RESIDUALS}, got {self.residual!r}")
+        if self.method not in _METHODS:
+            raise ValueError(f"FitOptions.method must be one of {_METHODS}, got {self.method!r}")
+        for name in ("multistart", "candidates", "max_iter", "cv_folds", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"FitOptions.{name} must be a non-negative integer, got {value!r}")
+        if not 0.0 < self.confidence < 1.0:
+            raise ValueError(f"FitOptions.confidence must lie in (0, 1), got {self.confidence!r}")
+        for name, pair in self.bounds.items():
+            if len(pair) != 2 or not 0.0 < float(pair[0]) < float(pair[1]):
+                raise ValueError(f"FitOptions.bounds[{name!r}] must be (low, high) with "
+                                 f"0 < low < high (SI), got {pair!r}")
+        for name, value in self.start.items():
+            if not float(value) > 0.0:
+                raise ValueError(f"FitOptions.start[{name!r}] must be positive (SI), got {value!r}")
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "<options>") -> "FitOptions":
+        fields = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - fields)
+        if unknown:
+            raise ValueError(f"{source}: unknown fit option {unknown[0]!r}; known: "
+                             f"{', '.join(sorted(fields))}")
+        data = dict(data)
+        if "bounds" in data:
+            data["bounds"] = {k: tuple(float(x) for x in v) for k, v in data["bounds"].items()}
+        return cls(**data)
+
+
+# ============================================================================ residual Functions
+_PROBLEMS: "weakref.WeakKeyDictionary[Model, dict]" = weakref.WeakKeyDictionary()
+
+
+class LeastSquaresProblem:
+    """The cached CasADi Functions of one (model, dataset size, residual kind).
+
+    ``evaluate(z, p_ref, data, w) -> (r, J, cost, g, H, kappa)`` and ``cost(z, p_ref, data, w)``;
+    ``data`` rows are :attr:`rows` (SI), ``w`` the per-row weights (1 train, 0 held out).
+    """
+
+    def __init__(self, model: Model, n: int, residual: str = "curvature"):
+        if residual not in _RESIDUALS:
+            raise ValueError(f"residual must be one of {_RESIDUALS}, got {residual!r}")
+        self.model, self.n, self.residual = model, n, residual
+        inputs = list(model.forward.name_in()[:-1])       # l, l_t0, P[, delta_s]
+        targets = ["kappa"] if residual == "curvature" else ["tip_x", "tip_y"]
+        self.inputs, self.rows = tuple(inputs), tuple(inputs + targets)
+        n_p = len(model.free)
+        z = ca.MX.sym("z", n_p)
+        p_ref = ca.MX.sym("p_ref", n_p)
+        data = ca.MX.sym("data", len(self.rows), n)
+        w = ca.MX.sym("w", 1, n)
+        p = p_ref * ca.exp(z)
+        columns = [data[i, :] for i in range(len(inputs))]
+        kappa = model.forward_map(n)(*columns, ca.repmat(p, 1, n))
+        if residual == "curvature":
+            r = (w * (kappa - data[len(inputs), :])).T
+        else:
+            x, y, _ = cc_tip_function(ca.MX).map(n)(data[0, :], kappa)
+            r = ca.vertcat((w * (x - data[len(inputs), :])).T,
+                           (w * (y - data[len(inputs) + 1, :])).T)
+        J = ca.jacobian(r, z)
+        cost = 0.5 * ca.dot(r, r)
+        names_in = ["z", "p_ref", "data", "w"]
+        self.evaluate = ca.Function(f"{model.name}_lsq", [z, p_ref, data, w],
+                                    [r, J, cost, J.T @ r, J.T @ J, kappa], names_in,
+                                    ["r", "J", "cost", "g", "H", "kappa"])
+        self.cost = ca.Function(f"{model.name}_lsq_cost", [z, p_ref, data, w], [cost], names_in,
+                                ["cost"])
+        self._z, self._p_ref, self._data, self._w, self._cost_expr = z, p_ref, data, w, cost
+        self._cost_batches: dict[int, ca.Function] = {}
+        self._ipopt = None
+
+    def cost_batch(self, k: int) -> ca.Function:
+        """``cost`` mapped over ``k`` candidate columns of ``z`` (data and weights shared)."""
+        if k not in self._cost_batches:
+            self._cost_batches[k] = self.cost.map(k, [False, True, True, True], [False])
+        return self._cost_batches[k]
+
+    def ipopt(self) -> ca.Function:
+        """IPOPT on the same cost (built once)."""
+        if self._ipopt is None:
+            par = ca.vertcat(self._p_ref, ca.vec(self._data), ca.vec(self._w))
+            nlp = {"x": self._z, "p": par, "f": self._cost_expr}
+            self._ipopt = ca.nlpsol(f"{self.model.name}_ipopt", "ipopt", nlp,
+                                    {"print_time": False, "ipopt.print_level": 0,
+                                     "ipopt.sb": "yes", "ipopt.tol": 1e-14,
+                                     "ipopt.max_iter": 500})
+        return self._ipopt
+
+
+def least_squares_problem(model: Model, n: int, residual: str = "curvature") -> LeastSquaresProblem:
+    """The :class:`LeastSquaresProblem` of ``model`` for ``n`` data rows, built once and cached."""
+    cache = _PROBLEMS.setdefault(model, {})
+    key = (n, residual)
+    if key not in cache:
+        cache[key] = LeastSquaresProblem(model, n, residual)
+    return cache[key]
+
+
+def _data_matrix(problem: LeastSquaresProblem, dataset: CurvatureDataset) -> np.ndarray:
+    columns = {"l": dataset.l, "l_t0": dataset.l_t0, "P": dataset.P}
+    if "delta_s" in problem.rows:
+        if not dataset.has_delta_s:
+            raise DatasetError(f"{dataset.source}: model {problem.model.name} needs the column "
+                               f"'delta_s_mm' (sheath-catheter misalignment)")
+        columns["delta_s"] = dataset.delta_s
+    if problem.residual == "curvature":
+        columns["kappa"] = dataset.kappa
+    else:
+        if not dataset.has_tip:
+            raise DatasetError(f"{dataset.source}: residual='tip' needs the columns 'tip_x_mm' and "
+                               f"'tip_y_mm'")
+        columns["tip_x"], columns["tip_y"] = dataset.tip
+    return np.vstack([columns[name] for name in problem.rows])
+
+
+# ============================================================================ local solvers
+@dataclasses.dataclass
+class _Local:
+    z: np.ndarray
+    cost: float
+    iterations: int
+    evaluations: int
+    converged: bool
+    message: str
+    gradient_norm: float
+
+
+def _evaluate(problem, z, p_ref, data, w):
+    out = problem.evaluate(z, p_ref, data, w)
+    r = np.asarray(out[0]).ravel()
+    J = np.asarray(out[1]).reshape(r.size, z.size)
+    return r, J, float(out[2]), np.asarray(out[3]).ravel(), np.asarray(out[4]).reshape(z.size, z.size)
+
+
+def _projected_gradient(z, g, lo, hi):
+    return z - np.clip(z - g, lo, hi)
+
+
+def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOptions) -> _Local:
+    """Projected Levenberg-Marquardt in the scaled variables (Nielsen's damping update)."""
+    z = np.clip(np.asarray(z0, float), lo, hi)
+    _, _, cost, g, H = _evaluate(problem, z, p_ref, data, w)
+    evaluations = 1
+    if z.size == 0:
+        return _Local(z, cost, 0, evaluations, True, "no free parameters", 0.0)
+    if not math.isfinite(cost):
+        return _Local(z, cost, 0, evaluations, False, "cost not finite at the start", math.inf)
+    gtol = options.gtol * max(cost, 1e-300)
+    mu = 1e-3 * max(float(np.max(np.diag(H))), 1e-300)
+    nu = 2.0
+    message, converged = "iteration limit", False
+    for iteration in range(1, options.max_iter + 1):
+        diag = np.maximum(np.diag(H), 1e-12 * max(float(np.max(np.diag(H))), 1e-300))
+        try:
+            step = np.linalg.solve(H + mu * np.diag(diag), -g)
+        except np.linalg.LinAlgError:
+            step = np.linalg.lstsq(H + mu * np.diag(diag), -g, rcond=None)[0]
+        z_new = np.clip(z + step, lo, hi)
+        s = z_new - z
+        predicted = -(g @ s + 0.5 * s @ H @ s)
+        _, _, cost_new, g_new, H_new = _evaluate(problem, z_new, p_ref, data, w)
+        evaluations += 1
+        if math.isfinite(cost_new) and cost_new <= cost and predicted > 0.0:
+            rho = (cost - cost_new) / predicted
+            z, cost, g, H = z_new, cost_new, g_new, H_new
+            mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+            nu = 2.0
+            if np.max(np.abs(s)) <= options.xtol * (1.0 + np.max(np.abs(z))):
+                message, converged = "step below xtol", True
+                break
+            if cost == 0.0:
+                message, converged = "zero residual", True
+                break
+        else:
+            mu *= nu
+            nu *= 2.0
+            if np.max(np.abs(s)) <= options.xtol * (1.0 + np.max(np.abs(z))) or mu > 1e30:
+                # no step that decreases the cost exists at machine precision
+                message, converged = "no further decrease (at optimum to machine precision)", True
+                break
+        if np.max(np.abs(_projected_gradient(z, g, lo, hi))) <= gtol:
+            message, converged = "projected gradient below gtol", True
+            break
+    pg = float(np.max(np.abs(_projected_gradient(z, g, lo, hi))))
+    return _Local(z, cost, iteration, evaluations, converged, message, pg)
+
+
+def _ipopt(problem, z0, p_ref, data, w, lo, hi, options: FitOptions) -> _Local:
+    solver = problem.ipopt()
+    par = np.concatenate([p_ref, data.ravel(order="F"), w.ravel()])
+    sol = solver(x0=np.clip(z0, lo, hi), p=par, lbx=lo, ubx=hi)
+    stats_ = solver.stats()
+    z = np.asarray(sol["x"]).ravel()
+    _, _, cost, g, _ = _evaluate(problem, z, p_ref, data, w)
+    return _Local(z, cost, int(stats_.get("iter_count", 0)), int(stats_.get("iter_count", 0)) + 1,
+                  bool(stats_.get("success", False)), str(stats_.get("return_status", "")),
+                  float(np.max(np.abs(_projected_gradient(z, g, lo, hi)))) if z.size else 0.0)
+
+
+def _local(problem, z0, p_ref, data, w, lo, hi, options):
+    solve = _levenberg_marquardt if options.method == "lm" else _ipopt
+    return solve(problem, z0, p_ref, data, w, lo, hi, options)
+
+
+# ============================================================================ the fit
+def _bounds_and_reference(model: Model, options: FitOptions):
+    unknown = sorted((set(options.bounds) | set(options.start)) - set(model.free))
+    if unknown:
+        raise ValueError(f"{model.name}: bounds/start given for {unknown[0]!r}, which is not a free "
+                         f"parameter (free: {', '.join(model.free) or 'none'})")
+    p_ref = model.params_vector().copy()
+    for i, name in enumerate(model.free):
+        if name in options.start:
+            p_ref[i] = float(options.start[name])
+    lo, hi, start_lo, start_hi = [], [], [], []
+    for i, name in enumerate(model.free):
+        b = options.bounds.get(name, DEFAULT_BOUNDS.get(name, (p_ref[i] * 1e-3, p_ref[i] * 1e3)))
+        s = START_RANGES.get(name, (p_ref[i] / 10.0, p_ref[i] * 10.0))
+        lo.append(b[0]), hi.append(b[1])
+        start_lo.append(max(s[0], b[0])), start_hi.append(min(s[1], b[1]))
+        p_ref[i] = min(max(p_ref[i], b[0]), b[1])
+    to_z = lambda v: np.log(np.asarray(v, float) / p_ref)  # noqa: E731
+    return p_ref, to_z(lo), to_z(hi), to_z(start_lo), to_z(start_hi)
+
+
+def _multistart(problem, p_ref, data, w, lo, hi, slo, shi, options, z_first=None):
+    """Best local solution over the reference start and the best screened candidates."""
+    n_p = p_ref.size
+    starts = [np.zeros(n_p) if z_first is None else z_first]
+    if n_p and options.multistart and options.candidates:
+        rng = np.random.default_rng(options.seed)
+        cand = slo[:, None] + (shi - slo)[:, None] * rng.random((n_p, options.candidates))
+        costs = np.asarray(problem.cost_batch(options.candidates)(cand, p_ref, data, w)).ravel()
+        costs = np.where(np.isfinite(costs), costs, np.inf)
+        for j in np.argsort(costs)[:options.multistart]:
+            if np.isfinite(costs[j]):
+                starts.append(cand[:, j])
+    best, evaluations = None, 0
+    for z0 in starts:
+        local = _local(problem, z0, p_ref, data, w, lo, hi, options)
+        evaluations += local.evaluations
+        if math.isfinite(local.cost) and (best is None or local.cost < best.cost):
+            best = local
+    if best is None:
+        raise ValueError(f"{problem.model.name}: the cost is not finite at any start; check the "
+                         f"dataset's robot geometry and the bounds")
+    return best, evaluations + (1 if len(starts) > 1 else 0), len(starts)
+
+
+def _verdict(names, values, stderr, corr, at_bound, rank_ok):
+    """Plain-words identifiability: which parameters the data cannot determine or separate."""
+    if not names:
+        return ("no free parameters: nothing to identify",), True
+    rel = np.array([stderr[i] / abs(values[i]) if values[i] else math.inf
+                    for i in range(len(names))])
+    problems, notes = [], []
+    for i, name in enumerate(names):
+        if at_bound[i]:
+            problems.append(f"{name} stopped at its bound ({values[i]:.4g}); the data push it "
+                            f"outside the allowed range, so its interval is not meaningful")
+    if not rank_ok:
+        problems.append("the Jacobian is rank-deficient: " + ", ".join(names) +
+                        " are not all determined by these data")
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            c = corr[i, j]
+            if not (math.isfinite(c) and abs(c) > 0.99):
+                continue
+            if max(rel[i], rel[j]) > 0.1:
+                problems.append(f"{names[i]} and {names[j]} cannot be separated by these data "
+                                f"(correlation {c:+.4f}, standard errors {rel[i]:.0%} and "
+                                f"{rel[j]:.0%}): the data fix a combination of them, not each one")
+            else:
+                notes.append(f"{names[i]} and {names[j]} are strongly correlated ({c:+.4f}): the "
+                             f"data mainly fix a combination of them; each is still determined "
+                             f"(standard errors {rel[i]:.2%}, {rel[j]:.2%}), but noisier data "
+                             f"would blur them together")
+    for i, name in enumerate(names):
+        if not math.isfinite(rel[i]) or rel[i] > 0.5:
+            problems.append(f"{name} is poorly determined (standard error "
+                            f"{'infinite' if not math.isfinite(rel[i]) else f'{rel[i]:.0%}'} of "
+                            f"its value)")
+    if problems:
+        return tuple(problems + notes), False
+    off = [abs(corr[i, j]) for i in range(len(names)) for j in range(i + 1, len(names))]
+    summary = (f"all parameters are determined: largest |correlation| "
+               f"{max(off) if off else 0.0:.4f}, largest relative standard error {rel.max():.2%}")
+    return (summary, *notes), True
+
+
+def _resolve_model(model, dataset: CurvatureDataset, free) -> Model:
+    if isinstance(model, Model):
+        if free is not None and tuple(free) != model.free:
+            return model.with_params(free=tuple(free))
+        return model
+    return get_model(str(model), dataset.robot, free=free)
+
+
+def fit_model(model: Model | str, dataset: CurvatureDataset, options: FitOptions | None = None, *,
+              free=None, label: str | None = None, extra_label: str = "",
+              progress=None) -> FitResult:
+    """Fit ``model`` (a :class:`Model` or a registered name) to ``dataset``; return a :class:`FitResult`.
+
+    A name is built on the dataset's geometry (``dataset.robot``). ``free`` overrides the free
+    parameters (for example ``("r_o",)`` for K2); ``label`` names the result (default: the model's
+    name). Models without free parameters are evaluated as they are. ``progress`` is an optional
+    callable taking a short message.
+    """
+    options = FitOptions() if options is None else options
+    model = _resolve_model(model, dataset, free)
+    label = label or model.name
+    n = len(dataset)
+    problem = least_squares_problem(model, n, options.residual)
+    data = _data_matrix(problem, dataset)
+    weights = np.ones((1, n))
+    p_ref, lo, hi, slo, shi = _bounds_and_reference(model, options)
+    n_p = p_ref.size
+
+    t0 = time.perf_counter()
+    best, evaluations, starts = _multistart(problem, p_ref, data, weights, lo, hi, slo, shi, options)
+    elapsed = time.perf_counter() - t0
+
+    r, J, cost, g, _ = _evaluate(problem, best.z, p_ref, data, weights)
+    kappa = np.asarray(problem.evaluate(best.z, p_ref, data, weights)[5]).ravel()
+    values = p_ref * np.exp(best.z)
+    m = r.size
+    dof = m - n_p
+    sigma = math.sqrt(2.0 * cost / dof) if dof > 0 else math.nan
+    stderr = np.full(n_p, math.inf)
+    corr = np.eye(n_p)
+    rank_ok = True
+    if n_p:
+        JtJ = J.T @ J
+        eig = np.linalg.eigvalsh(JtJ)
+        rank_ok = bool(eig.min() > 1e-12 * max(eig.max(), 1e-300))
+        cov_z = sigma ** 2 * np.linalg.pinv(JtJ, rcond=1e-14)
+        cov_p = cov_z * np.outer(values, values)
+        if rank_ok:
+            stderr = np.sqrt(np.maximum(np.diag(cov_p), 0.0))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                corr = cov_p / np.outer(stderr, stderr)
+        else:
+            corr = np.full((n_p, n_p), math.nan)
+            np.fill_diagonal(corr, 1.0)
+    t_q = stats.t.ppf(0.5 + options.confidence / 2.0, dof) if dof > 0 else math.inf
+    # intervals in the fitted variable z = log(p / p_ref): positive, and the linearisation is
+    # better there than in p for parameters known to a factor (se_z = se_p / p)
+    with np.errstate(over="ignore", invalid="ignore"):
+        ci_low = values * np.exp(-t_q * stderr / values)
+        ci_high = values * np.exp(t_q * stderr / values)
+    at_bound = tuple(bool(abs(best.z[i] - lo[i]) < 1e-9 or abs(best.z[i] - hi[i]) < 1e-9)
+                     for i in range(n_p))
+    verdict, identifiable = _verdict(model.free, values, stderr, corr, at_bound, rank_ok)
+
+    curv_res = kappa - dataset.kappa
+    tip_rmse_mm = math.nan
+    if dataset.has_tip:
+        x, y, _ = cc_tip_function().map(n)(dataset.l.reshape(1, -1), kappa.reshape(1, -1))
+        tx, ty = dataset.tip
+        tip_rmse_mm = float(np.sqrt(np.mean((np.asarray(x).ravel() - tx) ** 2 +
+                                            (np.asarray(y).ravel() - ty) ** 2)) * 1e3)
+    cv_res, folds = _cross_validate(problem, p_ref, data, best.z, lo, hi, options, dataset)
+    if progress is not None:
+        progress(f"{label}: MAE {np.mean(np.abs(curv_res)):.3f} 1/m, "
+                 f"{elapsed * 1e3:.1f} ms, {starts} starts")
+    solver = SolverStats(method=options.method, converged=best.converged, message=best.message,
+                         iterations=best.iterations, evaluations=evaluations, starts=starts,
+                         time_s=elapsed, cost=float(cost), gradient_norm=best.gradient_norm)
+    return FitResult(
+        model=model.name, label=label, title=model.title, from_paper=model.from_paper,
+        kind=model.kind, dataset=dataset.name, residual=options.residual, names=model.free,
+        units=model.free_units, values=values, stderr=stderr, ci95_low=ci_low, ci95_high=ci_high,
+        correlation=corr, at_bound=at_bound, verdict=verdict,
+        identifiable=identifiable, n=n, dof=dof, sigma=sigma,
+        mae=float(np.mean(np.abs(curv_res))), rmse=float(np.sqrt(np.mean(curv_res ** 2))),
+        max_abs=float(np.max(np.abs(curv_res))),
+        cv_mae=float(np.mean(np.abs(cv_res))), cv_rmse=float(np.sqrt(np.mean(cv_res ** 2))),
+        cv_folds=folds, tip_rmse_mm=tip_rmse_mm, solver=solver, residuals=curv_res,
+        predictions=kappa, extra_label=extra_label)
+
+
+def fold_assignment(n: int, k: int, seed: int) -> np.ndarray:
+    """Fold index of each of ``n`` rows for k-fold cross-validation (seeded shuffle)."""
+    folds = np.arange(n) % k
+    return np.random.default_rng(seed).permutation(folds)
+
+
+def _cross_validate(problem, p_ref, data, z_full, lo, hi, options, dataset):
+    """Held-out curvature residuals of k-fold cross-validation (refit on each training split)."""
+    n = data.shape[1]
+    k = min(options.cv_folds, n // 2)
+    kappa_meas = dataset.kappa
+    if k < 2:
+        kappa = np.asarray(problem.evaluate(z_full, p_ref, data, np.ones((1, n)))[5]).ravel()
+        return kappa - kappa_meas, 0
+    fold = fold_assignment(n, k, options.seed)
+    held_out = np.empty(n)
+    for i in range(k):
+        w = (fold != i).astype(float).reshape(1, -1)
+        # warm start from the full fit: the training optimum is unique and close to it
+        local = _local(problem, z_full, p_ref, data, w, lo, hi, options)
+        kappa = np.asarray(problem.evaluate(local.z, p_ref, data, w)[5]).ravel()
+        test = fold == i
+        held_out[test] = kappa[test] - kappa_meas[test]
+    return held_out, k
