@@ -196,7 +196,7 @@ def validate_curvature_frame(frame: pd.DataFrame, source: str = "<frame>",
     return out
 
 
-def _check_metadata(meta: dict, source: str, csv_columns: list[str]) -> tuple[str, ...]:
+def _check_metadata(meta: dict, source: str) -> tuple[str, ...]:
     """Validate the metadata mapping; return the extra (non-schema) columns it describes."""
     unknown = sorted(set(meta) - _METADATA_KEYS)
     if unknown:
@@ -224,6 +224,11 @@ def _check_metadata(meta: dict, source: str, csv_columns: list[str]) -> tuple[st
             if mismatch:
                 raise DatasetError(f"{source}: columns: {mismatch}")
             extra.append(name)
+    return tuple(extra)
+
+
+def _check_columns_described(meta: dict, source: str, csv_columns: list[str]) -> None:
+    columns = meta["columns"]
     undocumented = [c for c in csv_columns if c not in columns]
     if undocumented:
         raise DatasetError(f"{source}: columns: the CSV column {undocumented[0]!r} is not described "
@@ -232,7 +237,6 @@ def _check_metadata(meta: dict, source: str, csv_columns: list[str]) -> tuple[st
     if not_in_csv:
         raise DatasetError(f"{source}: columns: {not_in_csv[0]!r} is described but the CSV has no "
                            f"such column")
-    return tuple(extra)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -370,8 +374,9 @@ def load_curvature_dataset(path: str | Path, metadata: str | Path | None = None)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise DatasetError(f"{path}: cannot read as CSV: {exc}") from None
     frame.columns = [str(c).strip() for c in frame.columns]
-    extra = _check_metadata(meta, str(meta_path), list(frame.columns))
+    extra = _check_metadata(meta, str(meta_path))
     frame = validate_curvature_frame(frame, str(path), extra)
+    _check_columns_described(meta, str(meta_path), list(frame.columns))
     robot = _robot_from_metadata(meta, str(meta_path))
     return CurvatureDataset(frame, meta, robot, path)
 
