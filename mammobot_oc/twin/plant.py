@@ -1,0 +1,289 @@
+"""The digital twin: a quasi-static MAMMOBOT plant stepped by actuator positions and pressure.
+
+All values in SI units (rad, m, N, Pa, s), robot frame (origin at the base, ``y`` along insertion,
+``x`` toward the tendon side, ``z = x cross y``). One step:
+
+1. actuator angles to travel (``DriveParams``, m/rad), through the play (backlash) of each drive;
+2. axial mechanics (:mod:`~mammobot_oc.twin.axial`): sheath growth above the threshold pressure,
+   limited by the channel's feed; catheter insertion lagging through the tail's drag;
+3. the planar rod (:mod:`~mammobot_oc.twin.rod`) in the bending plane, warm-started from the last
+   step and with the tendon's tension profile kept between steps (friction memory);
+4. out-of-plane droop under the out-of-plane part of the weight (linear beam, lever arms along the
+   arc, torsion neglected: the droop is small), the sheath overhang
+   (:mod:`~mammobot_oc.twin.sheath`), and the bending plane's roll and the base's tilt.
+
+Deterministic: the only randomness is the optional step-to-step spread of the growth rate, drawn
+from ``numpy.random.default_rng(seed)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .axial import grow_sheath, insertion_drag, slip_insertion, tail_tension
+from .ccfit import fit_cc_curvature
+from .kinematics import base_rotation, play
+from .params import TwinParams, load_twin_params
+from .rod import ROD_INPUTS, build_planar_rod
+from .sheath import collapse_moment, overhang_shape
+from .state import ActuatorPositions, TwinState
+
+__all__ = ["Twin", "TwinSolverError", "MIN_ROD_LENGTH", "rod_functions", "RodSolution"]
+
+#: Shortest rod solved (m): a retracted catheter is a 0.5 mm stub at the base, so the solver's grid
+#: never collapses to zero length.
+MIN_ROD_LENGTH = 0.5e-3
+
+_ROD_CACHE: dict[int, dict] = {}
+
+
+def rod_functions(n_steps: int) -> dict:
+    """The rod's CasADi Functions for ``n_steps`` per segment, built once per process and cached."""
+    if n_steps not in _ROD_CACHE:
+        _ROD_CACHE[n_steps] = build_planar_rod(n_steps)
+    return _ROD_CACHE[n_steps]
+
+
+class TwinSolverError(RuntimeError):
+    """The rod's Newton solve did not converge; the message gives the configuration."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RodSolution:
+    """Planar solution at the nodes (bending-plane frame), SI."""
+
+    s: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    theta: np.ndarray
+    u: np.ndarray
+    T: np.ndarray
+    base_moment: float
+    tension: float
+    rounds: int
+
+
+class Twin:
+    """Simulated MAMMOBOT: ``reset()`` then ``step(actuators, pressure, dt)``.
+
+    Parameters
+    ----------
+    params : TwinParams, optional
+        Defaults: :func:`load_twin_params` (the shipped YAML).
+    seed : int
+        Seed of the only random effect (growth-rate spread, ``axial.growth_rate_cv``).
+    """
+
+    def __init__(self, params: TwinParams | None = None, seed: int = 0):
+        if params is not None and not isinstance(params, TwinParams):
+            raise TypeError(f"params must be TwinParams, got {type(params).__name__}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise TypeError(f"seed must be an integer, got {seed!r}")
+        self.params = load_twin_params() if params is None else params
+        self.seed = int(seed)
+        self._state: TwinState | None = None
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def state(self) -> TwinState:
+        """The last state (after :meth:`reset` or :meth:`step`)."""
+        if self._state is None:
+            raise RuntimeError("call reset() before reading the state")
+        return self._state
+
+    def reset(self) -> TwinState:
+        """Retracted, unpulled, at rest; clears the friction and backlash memories."""
+        self._rng = np.random.default_rng(self.seed)
+        self._t = 0.0
+        self._insert_out = 0.0           # drive outputs after backlash (m)
+        self._tendon_out = 0.0
+        self._channel_out = 0.0
+        self._catheter_length = 0.0
+        self._sheath_length = 0.0
+        self._z = np.zeros(2)            # [base moment, tendon tension]: warm start
+        self._memory_dist = np.array([0.0])   # friction memory: distance from the tip (m) ...
+        self._memory_T = np.array([0.0])      # ... and tension there (N)
+        self._roll = 0.0
+        self._state = self._assemble(pressure=0.0, stalled=False)
+        return self._state
+
+    def step(self, actuators: ActuatorPositions, pressure: float, dt: float) -> TwinState:
+        """Hold ``actuators`` (rad) and the gauge ``pressure`` (Pa) for ``dt`` (s); return the state."""
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        if not isinstance(actuators, ActuatorPositions):
+            raise TypeError(f"actuators must be ActuatorPositions, got {type(actuators).__name__}")
+        pressure, dt = float(pressure), float(dt)
+        if not math.isfinite(pressure) or pressure < -1e5:
+            raise ValueError(f"pressure must be a finite gauge pressure in Pa, got {pressure!r}")
+        if not math.isfinite(dt) or dt <= 0.0:
+            raise ValueError(f"dt must be a positive duration in s, got {dt!r}")
+        prm, drive = self.params, self.params.drive
+        self._insert_out = play(self._insert_out, actuators.insert * drive.insert_per_rad,
+                                prm.axial.insert_backlash)
+        self._tendon_out = play(self._tendon_out, actuators.tendon * drive.tendon_per_rad,
+                                prm.tendon.backlash)
+        self._channel_out = play(self._channel_out, actuators.channel * drive.channel_per_rad,
+                                 prm.axial.channel_backlash)
+        self._roll = actuators.roll
+        ax = prm.axial
+        factor = 1.0
+        if ax.growth_rate_cv > 0.0:
+            sigma = math.sqrt(math.log1p(ax.growth_rate_cv ** 2))
+            factor = math.exp(self._rng.normal(0.0, sigma) - sigma ** 2 / 2.0)   # mean 1
+        self._sheath_length, stalled = grow_sheath(
+            self._sheath_length, self._channel_out, pressure, dt, p_threshold=ax.p_threshold,
+            growth_rate=ax.growth_rate, feed_ratio=ax.feed_ratio, rate_factor=factor)
+        contact = min(self._sheath_length, max(self._catheter_length, 0.0))
+        drag = insertion_drag(pressure, contact, prm.catheter.r_c, ax.tail_mu)
+        self._catheter_length = slip_insertion(self._catheter_length, self._insert_out, drag,
+                                               ax.insertion_compliance)
+        self._t += dt
+        self._state = self._assemble(pressure=pressure, stalled=stalled)
+        return self._state
+
+    def pose(self, length: float, tendon_displacement: float, pressure: float, *,
+             sheath_length: float | None = None, roll: float = 0.0) -> TwinState:
+        """Set the configuration directly (m, m, Pa): no drives, no growth; friction memory kept.
+
+        For static studies (the curvature sweep, tests): ``tendon_displacement`` is the travel at
+        the drive after backlash, ``sheath_length`` defaults to ``length`` (aligned).
+        """
+        if self._state is None:
+            self.reset()
+        for name, value in (("length", length), ("tendon_displacement", tendon_displacement),
+                            ("pressure", pressure), ("roll", roll)):
+            if not math.isfinite(float(value)):
+                raise ValueError(f"pose: {name} must be finite, got {value!r}")
+        self._catheter_length = float(length)
+        self._sheath_length = float(length if sheath_length is None else sheath_length)
+        self._tendon_out = float(tendon_displacement)
+        self._roll = float(roll)
+        self._state = self._assemble(pressure=float(pressure), stalled=False)
+        return self._state
+
+    # ------------------------------------------------------------------ internals
+    def _rod_vector(self, L, l_sheath, overhang, delta, pressure, g_local) -> np.ndarray:
+        c, t, s = self.params.catheter, self.params.tendon, self.params.sheath
+        values = {
+            "L": L, "l_sheath": l_sheath, "notch_length": c.notch_length,
+            "EI_p": c.EI_proximal, "EI_n": c.EI_notched, "d_p": c.lever_proximal,
+            "d_n": c.lever_notched, "EA": t.EA, "EA_pl": t.plateau_EA, "F_pl": t.plateau_force,
+            "F_smooth": t.plateau_smoothing, "path": max(t.path_length, L),
+            "c_drive": t.drive_compliance, "mu": t.mu,
+            "M_c": collapse_moment(pressure, s.r_s, s.collapse_coefficient),
+            "EI_m": s.EI_membrane, "w_c": c.weight_per_length, "w_s": s.weight_per_length,
+            "g_x": g_local[0], "g_y": g_local[1], "h_over": overhang, "delta": delta,
+            "K_ref": 1.0 / (t.path_length / t.EA + t.drive_compliance),
+        }
+        return np.array([values[name] for name in ROD_INPUTS], dtype=float)
+
+    def _solve_rod(self, p: np.ndarray, L: float) -> RodSolution:
+        num = self.params.numerics
+        funcs = rod_functions(num.steps_per_segment)
+        s_new = np.asarray(funcs["grid"](p)).ravel()
+        dist_old = self._memory_dist[::-1]
+        T_prev = np.interp(L - s_new, dist_old, self._memory_T[::-1])
+        tol = np.array([num.newton_tol_moment, num.newton_tol_tension])
+        for start in (self._z, np.zeros(2)):          # warm start first, then a cold start
+            z = np.array(start, dtype=float)
+            for rounds in range(1, num.max_rounds + 1):
+                out = funcs["solve"](z, p, T_prev)
+                z = np.asarray(out[0]).ravel()
+                res = np.abs(np.asarray(out[1]).ravel())
+                if not np.all(np.isfinite(res)):
+                    break
+                if np.all(res <= tol):
+                    sol = [np.asarray(v).ravel() for v in out[2:]]
+                    return RodSolution(*sol, base_moment=float(z[0]), tension=float(z[1]),
+                                       rounds=rounds)
+        names = dict(zip(ROD_INPUTS, p))
+        raise TwinSolverError(f"rod solve did not converge (residual {res}) at L = {L * 1e3:.3f} mm, "
+                              f"delta = {names['delta'] * 1e3:.4f} mm, M_c = {names['M_c']:.3g} N m")
+
+    def _assemble(self, pressure: float, stalled: bool) -> TwinState:
+        prm = self.params
+        cat, sh, mount = prm.catheter, prm.sheath, prm.mount
+        L_c, l_s = self._catheter_length, self._sheath_length
+        L = max(L_c, MIN_ROD_LENGTH)
+        overhang = max(l_s - L, 0.0)
+        R = base_rotation(mount.base_tilt, mount.base_tilt_azimuth, mount.base_roll + self._roll)
+        g = mount.gravity
+        g_local = R.T @ g
+        p = self._rod_vector(L, min(max(l_s, 0.0), L), overhang, self._tendon_out, pressure, g_local)
+        sol = self._solve_rod(p, L)
+        self._z = np.array([sol.base_moment, sol.tension])
+        self._memory_dist, self._memory_T = L - sol.s, sol.T
+
+        z_local, dz_tip = self._droop(sol, min(max(l_s, 0.0), L), overhang, g_local[2], pressure)
+        local = np.column_stack([sol.x, sol.y, z_local])
+        catheter = local @ R.T
+        tangent = R @ np.array([math.sin(sol.theta[-1]), math.cos(sol.theta[-1]), dz_tip])
+        tangent /= np.linalg.norm(tangent)
+        M_c = collapse_moment(pressure, sh.r_s, sh.collapse_coefficient)
+        collapsed = False
+        if l_s > L:
+            ov, collapsed = overhang_shape(catheter[-1], tangent, l_s - L, sh.weight_per_length,
+                                           g, M_c, sh.EI_membrane)
+            sheath = np.vstack([catheter, ov[1:]])
+        else:
+            sheath = self._truncate(catheter, sol.s, max(l_s, 0.0))
+        if pressure <= 0.0 and l_s > 0.0:
+            collapsed = True                             # a flaccid sheath cannot hold its shape
+        kappa = fit_cc_curvature(sol.s, sol.x, sol.y)
+        drive = prm.drive
+        realised = ActuatorPositions(insert=self._insert_out / drive.insert_per_rad,
+                                     tendon=self._tendon_out / drive.tendon_per_rad,
+                                     channel=self._channel_out / drive.channel_per_rad,
+                                     roll=self._roll)
+        return TwinState(
+            t=self._t, catheter_centreline=catheter, sheath_centreline=sheath,
+            catheter_tip=catheter[-1].copy(), sheath_tip=sheath[-1].copy(),
+            catheter_length=L_c, sheath_length=l_s, tendon_tension=sol.tension,
+            tendon_tension_tip=float(sol.T[-1]), tendon_displacement=self._tendon_out,
+            tip_angle=float(sol.theta[-1]), curvature_fit=float(kappa), pressure=pressure,
+            tail_tension=tail_tension(pressure, sh.r_s), catheter_radius=cat.r_c,
+            sheath_radius=sh.r_s, marker_length=cat.marker_length, stalled=bool(stalled),
+            slack=bool(sol.tension <= 0.0), collapsed=bool(collapsed), actuators=realised,
+            solver_rounds=sol.rounds)
+
+    def _droop(self, sol: RodSolution, l_sheath: float, overhang: float, g_z: float,
+               pressure: float):
+        """Out-of-plane deflection (m) at the nodes and its slope at the tip (linear beam).
+
+        The out-of-plane part ``g_z`` of the weight bends the rod out of its plane. Small-deflection
+        Euler-Bernoulli beam along the arc: ``z'' = M(s) / EI_tot(s)`` with ``M(s)`` the moment of
+        the weight beyond ``s`` (lever arms along the arc) and ``EI_tot`` the catheter's stiffness
+        plus the sheath's tangent stiffness at the in-plane curvature. Torsion is neglected.
+        """
+        c, sh = self.params.catheter, self.params.sheath
+        s = sol.s
+        ds = np.diff(s)
+        mid = 0.5 * (s[1:] + s[:-1])
+        sheathed = mid < l_sheath
+        w = c.weight_per_length + sh.weight_per_length * sheathed
+        F_tip = sh.weight_per_length * overhang
+        shear = F_tip + np.concatenate([np.cumsum((w * ds)[::-1])[::-1], [0.0]])
+        moment = F_tip * overhang / 2.0 + np.concatenate(
+            [np.cumsum((0.5 * (shear[1:] + shear[:-1]) * ds)[::-1])[::-1], [0.0]])
+        notched = mid > s[-1] - c.notch_length
+        EI = np.where(notched, c.EI_notched, c.EI_proximal)
+        M_c = max(collapse_moment(pressure, sh.r_s, sh.collapse_coefficient), 1e-15)
+        u_mid = 0.5 * (sol.u[1:] + sol.u[:-1])
+        EI_sheath = sh.EI_membrane / np.cosh(np.clip(sh.EI_membrane * u_mid / M_c, -300, 300)) ** 2
+        curvature = g_z * 0.5 * (moment[1:] + moment[:-1]) / (EI + sheathed * EI_sheath)
+        slope = np.concatenate([[0.0], np.cumsum(curvature * ds)])
+        z = np.concatenate([[0.0], np.cumsum(0.5 * (slope[1:] + slope[:-1]) * ds)])
+        return z, float(slope[-1])
+
+    @staticmethod
+    def _truncate(points: np.ndarray, s: np.ndarray, length: float) -> np.ndarray:
+        """The polyline ``points`` (at arc lengths ``s``) cut at arc length ``length``."""
+        if length <= 0.0:
+            return points[:1].copy()
+        keep = s < length
+        end = np.array([np.interp(length, s, points[:, k]) for k in range(3)])
+        return np.vstack([points[keep], end])
