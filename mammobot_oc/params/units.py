@@ -39,6 +39,8 @@ _UNITS: dict[str, tuple[str, float]] = {
     # time, rate
     "s": ("s", 1.0), "ms": ("s", 1e-3), "us": ("s", 1e-6),
     "Hz": ("Hz", 1.0),
+    # angular speed (servo profile velocities)
+    "rad/s": ("rad/s", 1.0), "deg/s": ("rad/s", math.pi / 180.0), "rpm": ("rad/s", 2 * math.pi / 60.0),
     "m/s": ("m/s", 1.0), "mm/s": ("m/s", 1e-3),
     "m/(s Pa)": ("m/(s Pa)", 1.0), "mm/(s kPa)": ("m/(s Pa)", 1e-6),
     # linear travel per actuator angle

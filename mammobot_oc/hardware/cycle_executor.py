@@ -1,0 +1,234 @@
+"""What every executor shares: the duty-cycle phase loop, the watchdog, hold and safe stop.
+
+A backend supplies a few primitives (open, write goals, set the pressure, read back, torque off
+and vent, wait for a phase); this base class runs the plan of :func:`~.duty_cycle.plan_cycle`
+on them, so the simulated and the Dynamixel executor run the same duty cycle and the same
+safety logic. Faults during a cycle (communication, device error bits, Ctrl-C) end in
+:meth:`safe_stop` (vent, torque off, reason logged) before the error propagates; the executor
+then refuses commands (:class:`~.errors.ExecutorFaulted`) until it is re-opened.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import logging
+import threading
+import time
+
+from .config import RigConfig
+from .duty_cycle import plan_cycle
+from .errors import ExecutorFaulted, HardwareError
+from .executor import ActuatorReport, AxisAngles, Command, PhaseRecord
+
+__all__ = ["CycleExecutor", "Reading"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclasses.dataclass(frozen=True)
+class Reading:
+    """A backend's read-back: angles (rad), goals (rad), pressure (Pa abs), vent and motion flags."""
+
+    angles: AxisAngles
+    goals: AxisAngles
+    pressure_abs: float
+    vented: bool
+    moving: bool
+
+
+class CycleExecutor(abc.ABC):
+    """Base of the executors: ``open``/``close`` (or ``with``), ``apply``, ``read``, ``safe_stop``."""
+
+    #: whether a watchdog thread holds the actuators when commands stop (real-time backends)
+    uses_watchdog = True
+
+    def __init__(self, config: RigConfig, *, clock=time.monotonic):
+        self.config = config
+        self.clock = clock
+        self.state = "closed"
+        self.fault_reason: str | None = None
+        self._goals = AxisAngles()
+        self._pressure_setpoint = None
+        self._last_command_t = 0.0
+        self._lock = threading.RLock()
+        self._watchdog_stop = threading.Event()
+        self._watchdog = None
+        self._held_notes: list[str] = []
+
+    # ------------------------------------------------------------------ backend primitives
+    @abc.abstractmethod
+    def _open_backend(self) -> AxisAngles:
+        """Connect and prepare the actuators; return the present angles."""
+
+    @abc.abstractmethod
+    def _close_backend(self) -> None: ...
+
+    @abc.abstractmethod
+    def _write_goals(self, goals: AxisAngles) -> None: ...
+
+    @abc.abstractmethod
+    def _set_pressure(self, pressure_abs: float) -> None: ...
+
+    @abc.abstractmethod
+    def _read_backend(self) -> Reading: ...
+
+    @abc.abstractmethod
+    def _vent_and_torque_off(self) -> list[str]:
+        """Vent and drop torque on every servo; return the failures (empty if all succeeded)."""
+
+    def _wait_phase(self, deadline: float) -> None:
+        """Hold the current phase until ``deadline`` on :attr:`clock`, reading back meanwhile."""
+        poll = self.config.safety.poll_interval
+        while True:
+            now = self.clock()
+            if now >= deadline:
+                return
+            time.sleep(min(poll, deadline - now))
+            self._poll()
+
+    def _poll(self) -> None:
+        """One read-back during a phase (raises on a device or communication error)."""
+        self._read_backend()
+
+    # ------------------------------------------------------------------ life cycle
+    def open(self) -> None:
+        """Connect; the actuators hold where they are (goals = present positions), pressure vented."""
+        with self._lock:
+            if self.state != "closed":
+                raise HardwareError(f"{type(self).__name__} is already open")
+            self.fault_reason = None
+            try:
+                self._goals = self._open_backend()
+            except BaseException:
+                self._close_backend()
+                raise
+            self.state = "ready"
+            self._last_command_t = self.clock()
+        if self.uses_watchdog:
+            self._watchdog_stop.clear()
+            self._watchdog = threading.Thread(target=self._watch, name="mammobot-watchdog", daemon=True)
+            self._watchdog.start()
+
+    def close(self) -> None:
+        """Vent, drop torque, disconnect (idempotent)."""
+        self._watchdog_stop.set()
+        if self._watchdog is not None:
+            self._watchdog.join(2.0)
+            self._watchdog = None
+        with self._lock:
+            if self.state == "closed":
+                return
+            if self.state != "faulted":
+                for failure in self._vent_and_torque_off():
+                    log.error("close: %s", failure)
+                log.info("closed: pressure vented, torque off")
+            self._close_backend()
+            self.state = "closed"
+
+    def __enter__(self):
+        self.open()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ------------------------------------------------------------------ commands
+    def apply(self, command: Command) -> ActuatorReport:
+        """Run one duty cycle for ``command``; return what the actuators did."""
+        with self._lock:
+            self._require_ready()
+            plan = plan_cycle(command, self._goals, self.config)      # CommandRefused: nothing moved
+            notes = list(self._held_notes) + list(plan.notes)
+            self._held_notes.clear()
+            self.state = "ready"
+            records = []
+            phase = None
+            try:
+                for phase in plan.phases:
+                    t0 = self.clock()
+                    self._set_pressure(phase.pressure_abs)
+                    self._pressure_setpoint = phase.pressure_abs
+                    self._write_goals(phase.goals)
+                    self._goals = phase.goals
+                    self._wait_phase(t0 + phase.duration)
+                    records.append(PhaseRecord(phase.name, t0, self.clock(), phase.pressure_abs,
+                                               phase.goals))
+            except KeyboardInterrupt:
+                self.safe_stop(f"interrupted (Ctrl-C) during phase {phase.name if phase else '-'}")
+                raise
+            except HardwareError as exc:
+                self.safe_stop(f"fault during phase {phase.name if phase else '-'}: {exc}")
+                raise
+            finally:
+                self._last_command_t = self.clock()
+            return self._report(tuple(records), tuple(notes))
+
+    def read(self) -> ActuatorReport:
+        """What the actuators are doing now (no motion commanded)."""
+        with self._lock:
+            if self.state == "closed":
+                raise HardwareError(f"{type(self).__name__} is not open")
+            try:
+                return self._report((), ())
+            except HardwareError as exc:
+                if self.state != "faulted":
+                    self.safe_stop(f"fault while reading back: {exc}")
+                raise
+
+    def hold(self, reason: str) -> None:
+        """Stop the servos where they are (goals = present positions); the pressure stays."""
+        with self._lock:
+            if self.state != "ready":
+                return
+            log.warning("hold: %s", reason)
+            try:
+                present = self._read_backend().angles
+                self._write_goals(present)
+            except HardwareError as exc:
+                self.safe_stop(f"fault while holding ({reason}): {exc}")
+                return
+            self._goals = present
+            self.state = "holding"
+            self._held_notes.append(f"held: {reason}")
+
+    def safe_stop(self, reason: str) -> None:
+        """Vent the pressure and turn torque off; log ``reason``; refuse commands until re-opened."""
+        with self._lock:
+            log.error("safe stop: %s", reason)
+            for failure in self._vent_and_torque_off():
+                log.error("safe stop: %s", failure)
+            self.state = "faulted"
+            self.fault_reason = reason
+
+    # ------------------------------------------------------------------ internals
+    def _require_ready(self) -> None:
+        if self.state == "closed":
+            raise HardwareError(f"{type(self).__name__} is not open")
+        if self.state == "faulted":
+            raise ExecutorFaulted(f"the executor stopped safely ({self.fault_reason}); "
+                                  "close and open it again to continue")
+
+    def _watch(self) -> None:
+        timeout = self.config.safety.watchdog_timeout
+        while not self._watchdog_stop.wait(min(0.05, timeout / 4)):
+            if not self._lock.acquire(blocking=False):
+                continue                                   # a command is running
+            try:
+                if self.state == "ready" and self.clock() - self._last_command_t > timeout:
+                    self.hold(f"watchdog: no command for {timeout:g} s")
+            finally:
+                self._lock.release()
+
+    def _report(self, phases: tuple[PhaseRecord, ...], notes: tuple[str, ...]) -> ActuatorReport:
+        r = self._read_backend()
+        drive = self.config.drive
+        return ActuatorReport(
+            t=self.clock(), angles=r.angles, goals=self._goals,
+            insert_m=r.angles.insert * drive.insert_per_rad,
+            tendon_m=r.angles.tendon * drive.tendon_per_rad,
+            channel_m=r.angles.channel * drive.channel_per_rad,
+            pressure_abs=r.pressure_abs,
+            pressure_setpoint_abs=(self._pressure_setpoint if self._pressure_setpoint is not None
+                                   else r.pressure_abs),
+            vented=r.vented, moving=r.moving, phases=phases, notes=notes, state=self.state)
