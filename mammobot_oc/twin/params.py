@@ -88,7 +88,7 @@ class TendonParams(ParamSet):
                               open_lower=True, source="assumption: about 5 % of EA")
     plateau_smoothing: float = param(1.0, "N", "width of the smooth knee at the plateau onset",
                                      bounds=(0.0, 100.0), open_lower=True, source="assumption")
-    mu: float = param(0.15, "1", "tendon-lumen friction coefficient (capstan law)",
+    mu: float = param(0.05, "1", "tendon-lumen friction coefficient (capstan law)",
                       bounds=(0.0, 1.0), source="PHYSICS 0.05-0.3")
     backlash: float = param(0.1e-3, "m", "half-width of the play on the tendon drive",
                             bounds=(0.0, 0.01), source="PHYSICS 0-0.3 mm", edge_unit="mm")

@@ -18,7 +18,7 @@ tendon:
   plateau_force: 24 N       # superelastic plateau onset (PHYSICS 20-29 N)
   plateau_EA: 150 N         # assumption: plateau slope about 5 % of EA
   plateau_smoothing: 1 N    # assumption: width of the smooth knee
-  mu: 0.15                  # tendon-lumen friction, capstan law (PHYSICS 0.05-0.3)
+  mu: 0.05                  # tendon-lumen friction (PHYSICS 0.05-0.3): low end, gives about 6 deg of hysteresis
   backlash: 0.1 mm          # half-width of the play on the tendon drive (PHYSICS 0-0.3 mm)
 sheath:
   r_s: 2.5 mm               # paper Table I
