@@ -37,4 +37,14 @@ __all__ = ["AXES", "BusConfig", "PressureConfig", "RigConfig", "SafetyConfig", "
            "CyclePlan", "Phase", "net_insert_per_cycle_m", "plan_cycle", "DynamixelExecutor",
            "RigCheck", "check_rig", "EmulatorConfig", "EmulatorProcess", "Fault", "WriteEvent",
            "emulator_config_for", "CommandRefused", "CommError", "DeviceError", "ExecutorFaulted",
-           "HardwareError", "ActuatorReport", "AxisAngles", "Command", "Executor", "PhaseRecord"]
+           "HardwareError", "ActuatorReport", "AxisAngles", "Command", "Executor", "PhaseRecord",
+           "SimExecutor"]
+
+
+def __getattr__(name):
+    # SimExecutor pulls in the twin (CasADi); import it on first use, so the emulator's process
+    # and the Dynamixel path start fast
+    if name == "SimExecutor":
+        from .sim_executor import SimExecutor
+        return SimExecutor
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,103 @@
+"""The simulated executor: the same duty cycle, limits and safe stop, driving the digital twin.
+
+Time is the twin's simulated clock: a phase of ``t1`` seconds is ``t1 / step`` twin steps, whatever
+the wall-clock cost. The servos move toward their goals at each axis's configured speed (as the
+MX-64AR does at its profile velocity; speed 0 means the MX-64AR's no-load 63 rpm), the regulator
+holds the set-point (converted to the twin's gauge pressure), venting drops it to 0 gauge, and
+torque off freezes the axes where they are. The simulated clock stands still between commands,
+so no watchdog runs here. The twin's drive ratios are replaced by the rig configuration's, so a
+command means the same travel on both executors.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..params import P_ATM_PA
+from ..twin import ActuatorPositions, Twin, TwinParams, TwinState, load_twin_params
+from .config import AXES, RigConfig
+from .cycle_executor import CycleExecutor, Reading
+from .emulator import MX64_MAX_RPM
+from .errors import HardwareError
+from .executor import AxisAngles
+
+__all__ = ["SimExecutor"]
+
+
+class SimExecutor(CycleExecutor):
+    """Executor on the twin. ``step`` is the twin's time step within a phase (s)."""
+
+    uses_watchdog = False
+
+    def __init__(self, config: RigConfig, *, twin_params: TwinParams | None = None, seed: int = 0,
+                 step: float = 0.05):
+        if not step > 0:
+            raise ValueError(f"SimExecutor step must be positive, got {step!r}")
+        super().__init__(config, clock=lambda: self._t)
+        self.twin_params = twin_params
+        self.seed = seed
+        self.step = step
+        self.twin: Twin | None = None
+        self.twin_state: TwinState | None = None
+        self._t = 0.0
+        self._angles = AxisAngles()
+        self._target = AxisAngles()
+        self._pressure_abs = P_ATM_PA
+        self._torque = False
+
+    def _speed(self, axis: str) -> float:
+        speed = self.config.axis(axis).speed
+        return speed if speed > 0 else MX64_MAX_RPM * 2 * math.pi / 60
+
+    # ------------------------------------------------------------------ primitives
+    def _open_backend(self) -> AxisAngles:
+        params = self.twin_params or load_twin_params()
+        self.twin = Twin(params.replace(drive=self.config.drive), seed=self.seed)
+        self.twin_state = self.twin.reset()
+        self._t = float(self.twin_state.t)
+        self._angles = self._target = AxisAngles()
+        self._pressure_abs = P_ATM_PA
+        self._torque = True
+        return self._angles
+
+    def _close_backend(self) -> None:
+        self.twin = None
+
+    def _write_goals(self, goals: AxisAngles) -> None:
+        if self.twin is None:
+            raise HardwareError("SimExecutor is not open")
+        self._target = goals
+
+    def _set_pressure(self, pressure_abs: float) -> None:
+        self._pressure_abs = min(pressure_abs, self.config.duty_cycle.p_max_abs)
+
+    def _read_backend(self) -> Reading:
+        moving = any(abs(getattr(self._target, a) - getattr(self._angles, a)) > 1e-12 for a in AXES)
+        return Reading(self._angles, self._target, self._pressure_abs,
+                       self._pressure_abs <= P_ATM_PA, moving and self._torque)
+
+    def _vent_and_torque_off(self) -> list[str]:
+        self._pressure_abs = P_ATM_PA
+        self._torque = False
+        if self.twin is not None:
+            self._advance(self.step)          # the twin sees the vented sheath
+        return []
+
+    def _wait_phase(self, deadline: float) -> None:
+        while self._t < deadline - 1e-12:
+            self._advance(min(self.step, deadline - self._t))
+
+    # ------------------------------------------------------------------ twin stepping
+    def _advance(self, dt: float) -> None:
+        if self._torque:
+            moved = {}
+            for axis in AXES:
+                now, goal = getattr(self._angles, axis), getattr(self._target, axis)
+                reach = self._speed(axis) * dt
+                moved[axis] = goal if abs(goal - now) <= reach else now + math.copysign(reach, goal - now)
+            self._angles = AxisAngles(**moved)
+        a = self._angles
+        self.twin_state = self.twin.step(
+            ActuatorPositions(insert=a.insert, tendon=a.tendon, channel=a.channel, roll=a.roll),
+            pressure=self._pressure_abs - P_ATM_PA, dt=dt)
+        self._t += dt
