@@ -22,6 +22,7 @@ intervals of ``z = log p`` with Student's t (always positive).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 import weakref
@@ -39,9 +40,10 @@ from .results import FitResult, SolverStats
 __all__ = ["FitOptions", "DEFAULT_BOUNDS", "START_RANGES", "LeastSquaresProblem", "fit_model", "fold_assignment",
            "least_squares_problem"]
 
-#: Hard bounds (SI) of the parameters the paper identifies; others get p_ref * [1e-3, 1e3].
+#: Hard bounds (SI) of the parameters the paper identifies, inside RobotParams' own bounds (500 GPa
+#: is above any tendon or tube material: NiTi 40-75 GPa, steel 200 GPa); others p_ref * [1e-3, 1e3].
 DEFAULT_BOUNDS: dict[str, tuple[float, float]] = {
-    "E_t": (1e3, 1e13), "E_c": (1e3, 1e13), "EI_c": (1e-10, 1.0), "r_o": (1e-7, 1e-2)}
+    "E_t": (1e3, 5e11), "E_c": (1e3, 5e11), "EI_c": (1e-10, 0.5), "r_o": (1e-7, 1e-2)}
 
 #: Ranges (SI) the multi-start draws its log-uniform candidates from: physically plausible values
 #: (NiTi E 40-75 GPa, notched-tube EI 3e-5 to 6e-4 N m^2, PHYSICS.md) widened by decades, and Table I.
@@ -133,7 +135,8 @@ _PROBLEMS: "weakref.WeakKeyDictionary[Model, dict]" = weakref.WeakKeyDictionary(
 class LeastSquaresProblem:
     """The cached CasADi Functions of one (model, dataset size, residual kind).
 
-    ``evaluate(z, p_ref, data, w) -> (r, J, cost, g, H, kappa)`` and ``cost(z, p_ref, data, w)``;
+    ``evaluate(z, p_ref, data, w) -> (r, J, cost, g, H, kappa)``, ``normal -> (cost, g, H)``,
+    ``cost`` and ``residual_only -> r``;
     ``data`` rows are :attr:`rows` (SI), ``w`` the per-row weights (1 train, 0 held out).
     """
 
@@ -166,6 +169,14 @@ class LeastSquaresProblem:
                                     ["r", "J", "cost", "g", "H", "kappa"])
         self.cost = ca.Function(f"{model.name}_lsq_cost", [z, p_ref, data, w], [cost], names_in,
                                 ["cost"])
+        self.residual_only = ca.Function(f"{model.name}_lsq_residual", [z, p_ref, data, w], [r],
+                                         names_in, ["r"])
+        # the terms one Levenberg-Marquardt iteration needs, and nothing else
+        self.normal = ca.Function(f"{model.name}_lsq_normal", [z, p_ref, data, w],
+                                  [cost, J.T @ r, J.T @ J], names_in, ["cost", "g", "H"])
+        # expanded to scalar graphs: about twice as fast to evaluate as the MX graphs of map
+        self.evaluate, self.cost, self.normal, self.residual_only = (
+            f.expand() for f in (self.evaluate, self.cost, self.normal, self.residual_only))
         self._z, self._p_ref, self._data, self._w, self._cost_expr = z, p_ref, data, w, cost
         self._cost_batches: dict[int, ca.Function] = {}
         self._ipopt = None
@@ -233,6 +244,11 @@ def _evaluate(problem, z, p_ref, data, w):
     return r, J, float(out[2]), np.asarray(out[3]).ravel(), np.asarray(out[4]).reshape(z.size, z.size)
 
 
+def _normal(problem, z, p_ref, data, w):
+    cost, g, H = problem.normal(z, p_ref, data, w)
+    return float(cost), np.asarray(g).ravel(), np.asarray(H).reshape(z.size, z.size)
+
+
 def _projected_gradient(z, g, lo, hi):
     return z - np.clip(z - g, lo, hi)
 
@@ -240,7 +256,7 @@ def _projected_gradient(z, g, lo, hi):
 def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOptions) -> _Local:
     """Projected Levenberg-Marquardt in the scaled variables (Nielsen's damping update)."""
     z = np.clip(np.asarray(z0, float), lo, hi)
-    _, _, cost, g, H = _evaluate(problem, z, p_ref, data, w)
+    cost, g, H = _normal(problem, z, p_ref, data, w)
     evaluations = 1
     if z.size == 0:
         return _Local(z, cost, 0, evaluations, True, "no free parameters", 0.0)
@@ -251,15 +267,21 @@ def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOption
     nu = 2.0
     message, converged = "iteration limit", False
     for iteration in range(1, options.max_iter + 1):
-        diag = np.maximum(np.diag(H), 1e-12 * max(float(np.max(np.diag(H))), 1e-300))
-        try:
-            step = np.linalg.solve(H + mu * np.diag(diag), -g)
-        except np.linalg.LinAlgError:
-            step = np.linalg.lstsq(H + mu * np.diag(diag), -g, rcond=None)[0]
+        # active set: a variable on its bound whose gradient points outward stays there, so the
+        # step of the others is not computed as if it could move
+        free = ~(((z <= lo) & (g > 0.0)) | ((z >= hi) & (g < 0.0)))
+        step = np.zeros_like(z)
+        if free.any():
+            Hf = H[np.ix_(free, free)]
+            diag = np.maximum(np.diag(Hf), 1e-12 * max(float(np.max(np.diag(H))), 1e-300))
+            try:
+                step[free] = np.linalg.solve(Hf + mu * np.diag(diag), -g[free])
+            except np.linalg.LinAlgError:
+                step[free] = np.linalg.lstsq(Hf + mu * np.diag(diag), -g[free], rcond=None)[0]
         z_new = np.clip(z + step, lo, hi)
         s = z_new - z
         predicted = -(g @ s + 0.5 * s @ H @ s)
-        _, _, cost_new, g_new, H_new = _evaluate(problem, z_new, p_ref, data, w)
+        cost_new, g_new, H_new = _normal(problem, z_new, p_ref, data, w)
         evaluations += 1
         if math.isfinite(cost_new) and cost_new <= cost and predicted > 0.0:
             rho = (cost - cost_new) / predicted
@@ -389,12 +411,19 @@ def _verdict(names, values, stderr, corr, at_bound, rank_ok):
     return (summary, *notes), True
 
 
+@functools.lru_cache(maxsize=64)
+def _registered_model(name: str, robot: RobotParams, free: tuple[str, ...] | None) -> Model:
+    # models are pure and RobotParams is frozen: one build (and one set of residual Functions
+    # per dataset size) serves every fit of the same model on the same geometry
+    return get_model(name, robot, free=free)
+
+
 def _resolve_model(model, dataset: CurvatureDataset, free) -> Model:
     if isinstance(model, Model):
         if free is not None and tuple(free) != model.free:
             return model.with_params(free=tuple(free))
         return model
-    return get_model(str(model), dataset.robot, free=free)
+    return _registered_model(str(model), dataset.robot, None if free is None else tuple(free))
 
 
 def fit_model(model: Model | str, dataset: CurvatureDataset, options: FitOptions | None = None, *,

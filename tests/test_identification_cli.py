@@ -1,0 +1,108 @@
+"""``mammobot-oc identify`` end to end on a user's CSV (not the shipped one), and its errors."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from mammobot_oc.cli import main
+from mammobot_oc.identification import StudyConfig, save_curvature_dataset
+from mammobot_oc.identification import study as study_module
+from mammobot_oc.models import get_model
+from mammobot_oc.params import load_robot_params
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def user_csv(tmp_path):
+    """A user's rig data: the consistent model plus noise, irregular lengths, in the schema."""
+    rng = np.random.default_rng(7)
+    robot = load_robot_params(warn=False).replace(r_o=0.295e-3)
+    n = 80
+    length = rng.uniform(20.0, 100.0, n).round(1)
+    disp = rng.uniform(0.0, 3.0, n).round(2)
+    pressure = rng.choice([4.0, 34.0], n)
+    kappa = get_model("MC", robot).curvature(length * 1e-3, (length - disp) * 1e-3,
+                                             pressure * 1e3, params=[2.5e-4, 5e10])
+    frame = pd.DataFrame({"length_mm": length, "tendon_disp_mm": disp,
+                          "pressure_kpa_gauge": pressure,
+                          "curvature_per_m": kappa + rng.normal(0.0, 0.4, n),
+                          "delta_s_mm": rng.normal(0.0, 1.5, n).round(2)})
+    path = tmp_path / "my_rig.csv"
+    save_curvature_dataset(frame, path, name="my_rig", robot=robot,
+                           description="a user's own sweep")
+    return path
+
+
+def test_user_csv_end_to_end(tmp_path, user_csv, capsys):
+    out = tmp_path / "out"
+    code = main(["identify", "--data", str(user_csv), "--out", str(out), "--folds", "3"])
+    assert code == 0
+    printed = capsys.readouterr()
+    assert "Table II" in printed.out and "paper MAE" in printed.out
+    assert "[1/7] fitting K1" in printed.err                  # progress
+    table = pd.read_csv(out / "table2.csv")
+    assert list(table["model"]) == ["K1", "K2", "K2+r_o", "M1", "M2", "M3", "MC"]
+    assert {"mae_per_m", "rmse_per_m", "cv_mae_per_m", "paper_mae_per_m", "E_t_Pa",
+            "EI_c_N_m2", "E_c_Pa", "r_o_m"} <= set(table.columns)
+    np.testing.assert_allclose(table.set_index("model").loc["M2", "paper_mae_per_m"], 4.49,
+                               rtol=0)  # the paper's printed value, carried verbatim
+    mc = table.set_index("model").loc["MC"]
+    # the data came from MC with 0.4 1/m noise: its MAE is the noise's, 0.4 sqrt(2/pi) = 0.32
+    assert mc["mae_per_m"] < 0.5
+    np.testing.assert_allclose(mc["E_t_Pa"], 5e10, rtol=0.2)   # noise-limited recovery
+    params = yaml.safe_load((out / "params.yaml").read_text())
+    assert params["models"]["MC"]["parameters"]["EI_c"]["unit"] == "N m^2"
+    assert "table1_note" in params
+    assert (out / "fig5.png").stat().st_size > 10_000
+
+
+def test_missing_data_file_is_a_one_line_error(tmp_path, capsys):
+    code = main(["identify", "--data", str(tmp_path / "absent.csv"), "--out", str(tmp_path)])
+    assert code == 1
+    assert "absent.csv: no such dataset file" in capsys.readouterr().err
+
+
+def test_missing_shipped_dataset_is_named(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(study_module, "SHIPPED_DATASET", Path("datasets") / "gone" / "gone.csv")
+    code = main(["identify", "--out", str(tmp_path / "o")])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "gone.csv is missing" in err and "--data" in err
+
+
+def test_bad_dataset_error_names_file_column_line(tmp_path, user_csv, capsys):
+    frame = pd.read_csv(user_csv, dtype=str)
+    frame.loc[4, "tendon_disp_mm"] = "nan"
+    frame.to_csv(user_csv, index=False)
+    code = main(["identify", "--data", str(user_csv), "--out", str(tmp_path / "o")])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "my_rig.csv: column 'tendon_disp_mm', line 6" in err
+
+
+def test_shipped_config_loads_and_unknown_keys_fail(tmp_path):
+    config = StudyConfig.from_yaml(REPO / "identification" / "table2.yaml")
+    assert config.models == ("K1", "K2", "M1", "M2", "M3", "MC")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("modles: [K1]\n")
+    with pytest.raises(ValueError, match="unknown key 'modles'"):
+        StudyConfig.from_yaml(bad)
+    bad.write_text("options: {multistrat: 3}\n")
+    with pytest.raises(ValueError, match="unknown fit option 'multistrat'"):
+        StudyConfig.from_yaml(bad)
+
+
+def test_study_script_runs_on_user_data(tmp_path, user_csv):
+    out = tmp_path / "script"
+    proc = subprocess.run([sys.executable, str(REPO / "identification" / "table2.py"), "--data",
+                           str(user_csv), "--out", str(out), "--no-figure", "--folds", "2",
+                           "--models", "M2", "MC"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert list(pd.read_csv(out / "table2.csv")["model"]) == ["M2", "MC"]
