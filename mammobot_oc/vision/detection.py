@@ -1,0 +1,286 @@
+"""Per-image detection of the dark catheter-tip marker and of the coloured sheath's distal tip.
+
+Both detectors search either a region of interest (ROI) around a predicted pixel or the whole
+frame, and return a :class:`Detection` that says whether it is valid, why not, and how
+confident it is. They never guess: an ambiguous, cut-off or implausible blob is invalid.
+
+- Marker (paper III-C, brightness thresholding): pixels darker than ``marker_threshold`` on the
+  chosen channel form blobs (``findContours``, which HARDWARE_NOTES measures far cheaper than
+  ``connectedComponentsWithStats`` in OpenCV 5). The blob's centroid is the darkness-weighted
+  centroid (weights ``threshold - value``), sub-pixel and unbiased at anti-aliased edges. Its
+  distal end is the mean of the contour points farthest from the robot base's pixel.
+- Sheath (coloured saline, colour thresholding in HSV): the largest blob of the saline's hue. Its
+  distal tip, not its centroid: the apex is the contour's farthest region from the base; the end
+  cap is round, so the centreline's end lies one tube radius back from the apex along the axis
+  (radius from the distance transform, axis from the apex to the centroid of the cap region).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import cv2
+import numpy as np
+
+from .config import TrackerConfig
+
+__all__ = ["Detection", "MarkerDetector", "SheathDetector", "check_image"]
+
+_NAN2 = np.array([np.nan, np.nan])
+
+
+@dataclasses.dataclass(frozen=True)
+class Detection:
+    """One target in one image: ``point`` (px) is what is triangulated.
+
+    For the marker, ``point`` is the centroid, ``distal`` the blob's end farthest from the base,
+    ``axis`` the blob's principal direction (unit, toward the distal end) and ``elongation``
+    how well defined it is (0 for a round blob, toward 1 for a line); for the sheath, ``point`` is the centreline's distal end and ``distal`` the apex.
+    Invalid detections carry NaN points and a ``reason``.
+    """
+
+    valid: bool
+    point: np.ndarray = dataclasses.field(default_factory=lambda: _NAN2.copy())
+    distal: np.ndarray = dataclasses.field(default_factory=lambda: _NAN2.copy())
+    area_px: float = 0.0
+    confidence: float = 0.0
+    reason: str = ""
+    searched: tuple[int, int, int, int] = (0, 0, 0, 0)   # x0, y0, x1, y1 of the search window
+    full_frame: bool = False
+    axis: np.ndarray = dataclasses.field(default_factory=lambda: _NAN2.copy())
+    elongation: float = 0.0
+
+
+def _invalid(reason: str, window, full: bool) -> Detection:
+    return Detection(False, reason=reason, searched=tuple(int(v) for v in window), full_frame=full)
+
+
+def check_image(image, expected_size: tuple[int, int] | None, name: str) -> np.ndarray:
+    """Reject what cannot be an 8-bit BGR camera image of the expected size, with a clear error."""
+    if not isinstance(image, np.ndarray):
+        raise ValueError(f"{name}: expected an image array, got {type(image).__name__}")
+    if image.size == 0:
+        raise ValueError(f"{name}: the image is empty (shape {image.shape})")
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise ValueError(f"{name}: expected an H x W x 3 uint8 BGR image, got shape {image.shape} "
+                         f"dtype {image.dtype}")
+    if expected_size is not None and (image.shape[1], image.shape[0]) != tuple(expected_size):
+        raise ValueError(f"{name}: image is {image.shape[1]}x{image.shape[0]}, the calibration is "
+                         f"for {expected_size[0]}x{expected_size[1]}")
+    return image
+
+
+def _window(centre, half: int, width: int, height: int) -> tuple[int, int, int, int]:
+    cx, cy = int(round(centre[0])), int(round(centre[1]))
+    return max(cx - half, 0), max(cy - half, 0), min(cx + half, width), min(cy + half, height)
+
+
+def _far_points(points: np.ndarray, base: np.ndarray, band: float) -> tuple[np.ndarray, float]:
+    """Mean of the points within ``band`` px of the largest distance to ``base``."""
+    d = np.hypot(points[:, 0] - base[0], points[:, 1] - base[1])
+    dmax = float(d.max())
+    return points[d >= dmax - band].mean(axis=0), dmax
+
+
+class _Detector:
+    def __init__(self, config: TrackerConfig, image_size: tuple[int, int]):
+        self.config = config
+        self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.scale = self.image_size[0] / float(config.reference_width)
+        self.half_roi = max(8, int(round(0.5 * config.roi_px * self.scale)))
+        self.edge = max(2, int(round(3 * self.scale)))   # blob this close to a window edge: cut
+
+    def _touches(self, x, y, w, h, window, full) -> str:
+        """Which edge a blob's bounding box touches: the image's (cut off) or the ROI's."""
+        x0, y0, x1, y1 = window
+        W, H = self.image_size
+        e = self.edge
+        gx0, gy0, gx1, gy1 = x0 + x, y0 + y, x0 + x + w, y0 + y + h
+        if gx0 < e or gy0 < e or gx1 > W - e or gy1 > H - e:
+            return "image"
+        if not full and (gx0 < x0 + e or gy0 < y0 + e or gx1 > x1 - e or gy1 > y1 - e):
+            return "roi"
+        return ""
+
+
+class MarkerDetector(_Detector):
+    """Finds the dark tip marker (brightness threshold, weighted centroid, distal end)."""
+
+    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None) -> Detection:
+        """Search the ROI around ``predicted_px`` (or the whole frame if ``None``)."""
+        cfg = self.config
+        W, H = self.image_size
+        full = predicted_px is None or not np.all(np.isfinite(predicted_px))
+        window = (0, 0, W, H) if full else _window(predicted_px, self.half_roi, W, H)
+        x0, y0, x1, y1 = window
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return _invalid("the predicted position is outside the image", window, full)
+        channel = cv2.extractChannel(image[y0:y1, x0:x1], cfg.marker_channel)
+        _, mask = cv2.threshold(channel, cfg.marker_threshold, 255, cv2.THRESH_BINARY_INV)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        s2 = self.scale ** 2
+        amin, amax = cfg.marker_area_px[0] * s2, cfg.marker_area_px[1] * s2
+        areas = [cv2.contourArea(c) + 0.5 * len(c) + 1.0 for c in contours]  # ~ pixel count
+        ok = [i for i, a in enumerate(areas) if amin <= a <= amax]
+        if not ok:
+            big = max(areas, default=0.0)
+            why = ("no dark blob" if not contours else
+                   f"dark blobs of the wrong size (largest {big:.0f} px, expected "
+                   f"{amin:.0f}-{amax:.0f} px)")
+            return _invalid(why, window, full)
+        ok.sort(key=lambda i: -areas[i])
+        best = ok[0]
+        if not full:   # in the ROI, prefer the blob nearest the prediction
+            pc = np.asarray(predicted_px, float) - [x0, y0]
+            best = min(ok, key=lambda i: np.min(np.hypot(*(contours[i][:, 0, :] - pc).T)))
+        others = [areas[i] for i in ok if i != best]
+        second = max(others, default=0.0)
+        if second >= 0.5 * areas[best]:
+            return _invalid(f"ambiguous: {len(ok)} dark blobs of similar size", window, full)
+        cnt = contours[best]
+        x, y, w, h = cv2.boundingRect(cnt)
+        touch = self._touches(x, y, w, h, window, full)
+        if touch == "image":
+            return _invalid("the marker touches the image border (cut off)", window, full)
+        if touch == "roi":
+            return _invalid("the marker touches the ROI border", window, full)
+        # darkness-weighted centroid over the blob (dilated by one pixel to keep its soft edge)
+        pad = 2
+        bx0, by0 = max(x - pad, 0), max(y - pad, 0)
+        bx1, by1 = min(x + w + pad, channel.shape[1]), min(y + h + pad, channel.shape[0])
+        blob = np.zeros((by1 - by0, bx1 - bx0), np.uint8)
+        cv2.drawContours(blob, [cnt], -1, 255, -1, offset=(-bx0, -by0))
+        blob = cv2.dilate(blob, None)
+        darkness = cv2.subtract(np.full_like(blob, cfg.marker_threshold), channel[by0:by1, bx0:bx1])
+        # weights saturate a third of the way below the threshold: interior pixels weigh the
+        # same however dark (a tinted sheath over part of the marker must not pull the centroid),
+        # and only the anti-aliased edge pixels weigh less, which makes the centroid sub-pixel
+        cap = max(1, cfg.marker_threshold // 3)
+        weight = cv2.bitwise_and(cv2.min(darkness, np.full_like(blob, cap)), blob)
+        m = cv2.moments(weight)
+        if m["m00"] <= 0:
+            return _invalid("the marker blob has no contrast", window, full)
+        point = np.array([m["m10"] / m["m00"] + bx0 + x0, m["m01"] / m["m00"] + by0 + y0])
+        pts = cnt[:, 0, :].astype(float) + [x0, y0]
+        distal, _ = _far_points(pts, np.asarray(base_px, float), 1.0 * max(self.scale, 0.5))
+        # principal axis of the weighted blob, signed toward the distal end
+        mu20, mu02, mu11 = m["mu20"], m["mu02"], m["mu11"]
+        theta = 0.5 * math.atan2(2.0 * mu11, mu20 - mu02)
+        axis = np.array([math.cos(theta), math.sin(theta)])
+        if axis @ (distal - point) < 0:
+            axis = -axis
+        spread = math.hypot(mu20 - mu02, 2.0 * mu11)
+        elongation = float(spread / max(mu20 + mu02, 1e-12))   # 0 round .. 1 a line
+        if elongation > 0.3:
+            # sub-pixel distal end from the spread along the axis: a uniform bar of length a has
+            # variance a^2 / 12, so its end lies sqrt(3 var) from the centroid; the same rule in
+            # both views keeps the two ends corresponding (the contour's far points are only
+            # good to a pixel)
+            var_major = 0.5 * (mu20 + mu02 + spread) / m["m00"]
+            distal = point + math.sqrt(3.0 * var_major) * axis
+        mean_dark = float(cv2.mean(darkness, blob)[0])
+        contrast = min(1.0, mean_dark / (0.35 * cfg.marker_threshold))
+        isolation = 1.0 - second / areas[best]
+        conf = float(contrast * isolation)
+        if conf < cfg.min_confidence:
+            return _invalid(f"low confidence {conf:.2f}", window, full)
+        return Detection(True, point, distal, float(areas[best]), conf, "", window, full,
+                         axis, elongation)
+
+
+class SheathDetector(_Detector):
+    """Finds the coloured sheath and its distal tip (HSV threshold, apex, round-cap correction)."""
+
+    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None) -> Detection:
+        cfg = self.config
+        W, H = self.image_size
+        full = predicted_px is None or not np.all(np.isfinite(predicted_px))
+        window = (0, 0, W, H) if full else _window(predicted_px, self.half_roi, W, H)
+        x0, y0, x1, y1 = window
+        if x1 - x0 < 4 or y1 - y0 < 4:
+            return _invalid("the predicted position is outside the image", window, full)
+        hsv = cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
+        lo = (cfg.sheath_hue[0], cfg.sheath_min_saturation, cfg.sheath_min_value)
+        hi = (cfg.sheath_hue[1], 255, 255)
+        mask = cv2.inRange(hsv, lo, hi)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not contours:
+            return _invalid("no sheath-coloured pixels", window, full)
+        areas = [cv2.contourArea(c) + 0.5 * len(c) + 1.0 for c in contours]
+        best = int(np.argmax(areas))
+        s2 = self.scale ** 2
+        amin = cfg.sheath_area_px[0] * s2 * (1.0 if full else 0.25)  # a ROI holds part of it
+        amax = cfg.sheath_area_px[1] * s2
+        if not amin <= areas[best] <= amax:
+            return _invalid(f"sheath blob of the wrong size ({areas[best]:.0f} px, expected "
+                            f"{amin:.0f}-{amax:.0f} px)", window, full)
+        cnt = contours[best]
+        pts = cnt[:, 0, :].astype(float)
+        base_local = np.asarray(base_px, float) - [x0, y0]
+        apex, _ = _far_points(pts, base_local, 1.0 * max(self.scale, 0.5))
+        # the apex must lie inside the window: otherwise the tip is cut off by it
+        e = self.edge
+        gx, gy = apex[0] + x0, apex[1] + y0
+        if gx < e or gy < e or gx > W - 1 - e or gy > H - 1 - e:
+            return _invalid("the sheath tip is at the image border (cut off)", window, full)
+        if not full and (apex[0] < e or apex[1] < e or apex[0] > (x1 - x0) - 1 - e
+                         or apex[1] > (y1 - y0) - 1 - e):
+            return _invalid("the sheath tip is at the ROI border", window, full)
+        # local refinement around the apex on the filled blob (holes from the marker removed)
+        half = self.half_roi
+        lx0, ly0 = int(max(apex[0] - half, 0)), int(max(apex[1] - half, 0))
+        lx1, ly1 = int(min(apex[0] + half, x1 - x0)), int(min(apex[1] + half, y1 - y0))
+        filled = np.zeros((ly1 - ly0, lx1 - lx0), np.uint8)
+        cv2.drawContours(filled, [cnt], -1, 255, -1, offset=(-lx0, -ly0))
+        dist = cv2.distanceTransform(filled, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        a = apex - [lx0, ly0]
+        r_win = int(max(4, 0.5 * half))
+        wx0, wy0 = int(max(a[0] - r_win, 0)), int(max(a[1] - r_win, 0))
+        radius = float(dist[wy0:int(a[1] + r_win) + 1, wx0:int(a[0] + r_win) + 1].max())
+        if radius < 1.0:
+            return _invalid("the sheath is too thin to locate its tip", window, full)
+        cap = np.zeros_like(filled)
+        cv2.circle(cap, (int(round(a[0])), int(round(a[1]))), int(math.ceil(3.0 * radius)), 255, -1)
+        m = cv2.moments(cv2.bitwise_and(filled, cap), binaryImage=True)
+        if m["m00"] <= 0:
+            return _invalid("empty sheath cap region", window, full)
+        axis = a - np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
+        norm = float(np.hypot(*axis))
+        if norm < 1e-6:
+            return _invalid("the sheath's axis at the tip is undetermined", window, full)
+        axis /= norm
+        # The end cap is round: the centreline ends at the centre of the cap's circle. A first
+        # guess one radius behind the apex, then a circle fitted to the contour of the cap's
+        # distal half (the apex alone is off the axis when the sheath is curved).
+        guess = apex - radius * axis
+        rel = pts - guess
+        dist_c = np.hypot(rel[:, 0], rel[:, 1])
+        on_cap = (dist_c < 1.6 * radius) & (rel @ axis > 0.2 * radius)
+        tip = guess
+        if np.count_nonzero(on_cap) >= 6:
+            fitted = _fit_circle(pts[on_cap])
+            if fitted is not None and abs(fitted[1] - radius) < 0.5 * radius \
+                    and np.hypot(*(fitted[0] - guess)) < 0.6 * radius:
+                tip = fitted[0]
+        point = tip + [x0, y0]
+        conf = float(min(1.0, areas[best] / (4.0 * amin))) if amin > 0 else 1.0
+        if conf < cfg.min_confidence:
+            return _invalid(f"low confidence {conf:.2f}", window, full)
+        return Detection(True, point, apex + [x0, y0], float(areas[best]), conf, "", window, full)
+
+
+def _fit_circle(points: np.ndarray):
+    """Algebraic (Kasa) circle fit: centre (2,) and radius, or ``None`` if degenerate."""
+    mean = points.mean(axis=0)
+    p = points - mean
+    A = np.column_stack([2.0 * p[:, 0], 2.0 * p[:, 1], np.ones(len(p))])
+    b = np.sum(p ** 2, axis=1)
+    sol, _, rank, _ = np.linalg.lstsq(A, b, rcond=None)
+    if rank < 3:
+        return None
+    centre = sol[:2]
+    r2 = sol[2] + centre @ centre
+    if r2 <= 0:
+        return None
+    return centre + mean, float(np.sqrt(r2))

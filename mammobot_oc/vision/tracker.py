@@ -1,0 +1,211 @@
+"""The stereo tracker: a frame pair in, an :class:`Observation` in the robot frame out.
+
+Per frame and per target (catheter marker, sheath tip) it searches each image in a region of
+interest around the last position and falls back to the whole frame when the target is not
+found there (re-acquisition). Before triangulating it checks that the two views agree:
+
+1. both detections valid (a dropped image, an occluded or cut-off target is invalid);
+2. epipolar consistency: the right point within ``epipolar_tolerance_px`` of the left point's
+   epipolar line;
+3. for the marker, similar blob areas in the two views (a partly hidden marker shifts its
+   centroid) and a plausible 3-D marker half-length.
+
+The catheter tip is the marker centroid moved half a marker length along the marker's axis
+(centroid -> distal end, triangulated): the paper triangulates the centroid of a marker covering
+the tip; the offset makes the reported point the tip itself. Everything is then mapped to the
+robot frame by the registration. Invalid targets are NaN with a reason, never a stale value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .camera import StereoCalibration
+from .config import TrackerConfig
+from .detection import Detection, MarkerDetector, SheathDetector, check_image
+from .observation import Observation
+from .registration import RigidTransform
+from .sources import StereoFrame
+from .triangulation import epipolar_distance_normalised, triangulate_normalised
+
+__all__ = ["StereoTracker", "TrackResult"]
+
+_NAN3 = np.full(3, np.nan)
+#: Largest plausible excess of the marker's centroid-to-distal-end distance over half its
+#: length: the round end cap adds up to one catheter radius (0.6 mm) plus detection noise.
+_MARKER_CAP_ALLOWANCE_M = 1.5e-3
+#: Largest ratio of the marker's blob areas in the two views (the views differ by a few degrees
+#: and a few per cent in distance; half a marker hidden in one view doubles the ratio).
+_AREA_RATIO_MAX = 1.6
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackResult:
+    """Everything one frame produced: the observation, the four detections, camera-frame points."""
+
+    observation: Observation
+    marker: tuple[Detection | None, Detection | None]
+    sheath: tuple[Detection | None, Detection | None]
+    catheter_tip_camera: np.ndarray
+    sheath_tip_camera: np.ndarray
+    marker_epipolar_px: float = float("nan")
+    sheath_epipolar_px: float = float("nan")
+
+
+class StereoTracker:
+    """Tracks the catheter tip and the sheath tip in frame pairs of a calibrated stereo rig.
+
+    Parameters
+    ----------
+    calibration : StereoCalibration
+        The rig's calibration (its image size is what frames must have).
+    registration : RigidTransform
+        Left-camera frame to robot frame, ``X_robot = R X_left + t``.
+    config : TrackerConfig
+        Thresholds and checks.
+    base_camera : array (3,), optional
+        The robot base (where the robot leaves the active channel) in the left camera's frame, m;
+        it tells the distal end of a blob from its proximal end and needs only be rough (cm).
+        Default: the registration's image of the robot-frame origin.
+    """
+
+    def __init__(self, calibration: StereoCalibration, registration: RigidTransform,
+                 config: TrackerConfig, base_camera=None):
+        self.calibration = calibration
+        self.registration = registration
+        self.config = config
+        size = calibration.image_size
+        self._marker = MarkerDetector(config, size)
+        self._sheath = SheathDetector(config, size)
+        base = (registration.inverse().apply(np.zeros(3)) if base_camera is None
+                else np.asarray(base_camera, float).reshape(3))
+        bl, br = calibration.project(base[None, :])
+        self._base_px = (bl[0], br[0])
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the last positions: the next frame is searched in full."""
+        self._predicted = {"marker": [None, None], "sheath": [None, None]}
+
+    @property
+    def base_px(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._base_px
+
+    def _detect(self, kind: str, detector, images) -> list[Detection]:
+        out = []
+        for side, image in enumerate(images):
+            pred = self._predicted[kind][side]
+            det = detector.detect(image, self._base_px[side], pred)
+            if not det.valid and pred is not None:     # lost in the ROI: re-acquire
+                det = detector.detect(image, self._base_px[side], None)
+            self._predicted[kind][side] = det.point if det.valid else None
+            out.append(det)
+        return out
+
+    def track(self, frame: StereoFrame) -> Observation:
+        """The observation for one frame pair (see :meth:`track_full` for the details)."""
+        return self.track_full(frame).observation
+
+    def track_full(self, frame: StereoFrame) -> TrackResult:
+        """Detect, check and triangulate both targets in ``frame``."""
+        size = self.calibration.image_size
+        if not frame.complete:
+            self.reset()
+            side = "left" if frame.left is None else "right"
+            reason = f"dropped frame: no {side} image"
+            obs = Observation(frame.t, valid=False, reason=reason, sheath_reason=reason)
+            return TrackResult(obs, (None, None), (None, None), _NAN3, _NAN3)
+        images = (check_image(frame.left, size, f"frame {frame.index} left"),
+                  check_image(frame.right, size, f"frame {frame.index} right"))
+        marker = self._detect("marker", self._marker, images)
+        sheath = self._detect("sheath", self._sheath, images)
+        cath_cam, cath_reason, cath_epi, conf = self._catheter(marker)
+        sheath_cam, sheath_reason, sheath_epi = self._sheath_tip(sheath)
+        reg = self.registration
+        cath = reg.apply(cath_cam) if not cath_reason else _NAN3
+        sh = reg.apply(sheath_cam) if not sheath_reason else _NAN3
+        obs = Observation(frame.t, cath, sh, not cath_reason, not sheath_reason,
+                          conf if not cath_reason else 0.0, cath_reason, sheath_reason)
+        return TrackResult(obs, tuple(marker), tuple(sheath), cath_cam, sheath_cam,
+                           cath_epi, sheath_epi)
+
+    def _pair_reason(self, dets, what: str) -> str:
+        for side, det in zip(("left", "right"), dets):
+            if not det.valid:
+                return f"{what} not found in the {side} image: {det.reason}"
+        return ""
+
+    def _catheter(self, dets) -> tuple[np.ndarray, str, float, float]:
+        reason = self._pair_reason(dets, "marker")
+        if reason:
+            return _NAN3, reason, float("nan"), 0.0
+        left, right = dets
+        cal = self.calibration
+        step = 4.0 * self._marker.scale    # px along the 2-D axis, to back-project it
+        xl = cal.left.normalize(np.vstack([left.point, left.distal, left.point + step * left.axis]))
+        xr = cal.right.normalize(np.vstack([right.point, right.distal,
+                                            right.point + step * right.axis]))
+        epi = epipolar_distance_normalised(cal, xl[:1], xr[:1])[0]
+        if not epi <= self.config.epipolar_tolerance_px:
+            self._forget("marker")
+            return _NAN3, f"marker fails the epipolar check ({epi:.2f} px)", float(epi), 0.0
+        ratio = max(left.area_px, right.area_px) / max(min(left.area_px, right.area_px), 1e-9)
+        if ratio > _AREA_RATIO_MAX:
+            self._forget("marker")
+            return (_NAN3, f"marker areas differ between views ({left.area_px:.0f} vs "
+                    f"{right.area_px:.0f} px): partly hidden?", float(epi), 0.0)
+        centre, distal = triangulate_normalised(cal, xl[:2], xr[:2])
+        half = 0.5 * self.config.marker_length
+        axis = distal - centre
+        length = float(np.linalg.norm(axis))
+        if not 0.3 * half <= length <= half + _MARKER_CAP_ALLOWANCE_M:
+            self._forget("marker")
+            return (_NAN3, f"implausible marker geometry (centroid to end {length * 1e3:.2f} mm, "
+                    f"half-length {half * 1e3:.2f} mm)", float(epi), 0.0)
+        direction = _marker_direction(cal, xl, xr, axis / length,
+                                      (left.elongation, right.elongation))
+        tip = centre + half * direction
+        return tip, "", float(epi), float(min(left.confidence, right.confidence))
+
+    def _sheath_tip(self, dets) -> tuple[np.ndarray, str, float]:
+        reason = self._pair_reason(dets, "sheath")
+        if reason:
+            return _NAN3, reason, float("nan")
+        cal = self.calibration
+        xl = cal.left.normalize(dets[0].point[None, :])
+        xr = cal.right.normalize(dets[1].point[None, :])
+        epi = epipolar_distance_normalised(cal, xl, xr)[0]
+        if not epi <= self.config.epipolar_tolerance_px:
+            self._forget("sheath")
+            return _NAN3, f"sheath tip fails the epipolar check ({epi:.2f} px)", float(epi)
+        return triangulate_normalised(cal, xl, xr)[0], "", float(epi)
+
+    def _forget(self, kind: str) -> None:
+        self._predicted[kind] = [None, None]
+
+
+def _marker_direction(cal: StereoCalibration, xl: np.ndarray, xr: np.ndarray,
+                      rough: np.ndarray, elongation: tuple[float, float]) -> np.ndarray:
+    """3-D marker axis from the two views' 2-D principal axes, anchored on a rough direction.
+
+    Each view's axis through the centroid back-projects to a plane containing the 3-D axis
+    (normal ``n = ray(c) x ray(c + step * axis)``, in the left frame). The two planes' intersection
+    is precise where they cross at a good angle; where the axis lies near the epipolar plane the
+    planes coincide and only the rough direction (centroid -> triangulated distal end) fixes the
+    rest. Minimising ``sum w_v (n_v . d)^2 + lam |d - rough|^2`` does both: ``d = lam (A + lam I)^-1
+    rough``, with ``A = sum w_v n_v n_v^T`` and weights from the blobs' elongation.
+    """
+    lam = 0.02
+    A = np.zeros((3, 3))
+    for x, rot, w in ((xl, np.eye(3), elongation[0]), (xr, cal.R.T, elongation[1])):
+        r1 = np.array([x[0, 0], x[0, 1], 1.0])
+        r2 = np.array([x[2, 0], x[2, 1], 1.0])
+        n = rot @ np.cross(r1, r2)
+        norm = np.linalg.norm(n)
+        if norm > 1e-12 and w > 0.2:       # a round blob has no axis to speak of
+            n /= norm
+            A += w * np.outer(n, n)
+    d = np.linalg.solve(A + lam * np.eye(3), lam * rough)
+    return d / np.linalg.norm(d)
