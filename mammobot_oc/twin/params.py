@@ -132,6 +132,9 @@ class AxialParams(ParamSet):
     insertion_compliance: float = param(0.3e-3, "m/N", "axial compliance of the insertion drive",
                                         bounds=(0.0, 1.0), source="assumption: rollers and servo gain",
                                         edge_unit="mm/N")
+    roller_grip: float = param(10.0, "N", "drag at which the insertion rollers pass half the travel",
+                               bounds=(0.0, 1e4), open_lower=True,
+                               source="assumption: creep of a friction roller drive")
     insert_backlash: float = param(0.05e-3, "m", "half-width of the play on the insertion drive",
                                    bounds=(0.0, 0.01), source="assumption", edge_unit="mm")
     channel_backlash: float = param(0.05e-3, "m", "half-width of the play on the channel drive",
@@ -220,13 +223,23 @@ class TwinParams(ParamSet):
                            f"{', '.join(f.name for f in dataclasses.fields(sub))}")
         return dataclasses.replace(self, **{group: dataclasses.replace(sub, **{name: value})})
 
+    def with_values(self, changes: dict):
+        """A copy with several nested values changed at once (validated per group, after all)."""
+        groups: dict[str, dict] = {}
+        for dotted, value in changes.items():
+            self.value(dotted)                      # raises KeyError for an unknown name
+            group, _, name = dotted.partition(".")
+            groups.setdefault(group, {})[name] = value
+        return dataclasses.replace(self, **{g: dataclasses.replace(getattr(self, g), **kw)
+                                            for g, kw in groups.items()})
+
     def value(self, dotted: str):
         """The value of a nested parameter by its dotted name."""
         group, _, name = dotted.partition(".")
-        try:
-            return getattr(getattr(self, group), name)
-        except AttributeError:
-            raise KeyError(f"no twin parameter {dotted!r}") from None
+        sub = getattr(self, group, None)
+        if not isinstance(sub, ParamSet) or name not in {f.name for f in dataclasses.fields(sub)}:
+            raise KeyError(f"no twin parameter {dotted!r} (use group.name, e.g. 'tendon.mu')")
+        return getattr(sub, name)
 
 
 TWIN_PARAMS_FILE = resources.files("mammobot_oc.twin") / "data" / "twin.yaml"
@@ -254,13 +267,15 @@ PARAM_RANGES: dict[str, tuple[float, float, str]] = {
     "tendon.path_length": (0.2, 1.0, "PHYSICS"),
     "tendon.drive_compliance": (0.0, 0.2e-3, "assumption"),
     "tendon.plateau_force": (20.0, 29.0, "PHYSICS"),
-    "tendon.mu": (0.05, 0.3, "PHYSICS"),
+    "tendon.mu": (0.03, 0.15, "PHYSICS 0.05-0.3; this model's hysteresis reaches PHYSICS's 3-6 deg "
+                              "near 0.05, so the range leans low"),
     "tendon.backlash": (0.0, 0.3e-3, "PHYSICS"),
     "sheath.EI_membrane": (5e-5, 1e-3, "PHYSICS"),
     "sheath.weight_per_length": (0.15, 0.23, "assumption: +-20 %"),
     "axial.p_threshold": (5e3, 20e3, "PHYSICS"),
     "axial.growth_rate": (0.1e-6, 0.4e-6, "assumption"),
     "axial.tail_mu": (0.05, 0.3, "assumption"),
+    "axial.roller_grip": (5.0, 30.0, "assumption"),
     "mount.base_tilt": (0.0, 2 * _DEG, "PHYSICS"),
     "mount.base_tilt_azimuth": (-math.pi, math.pi, "any direction"),
     "mount.base_roll": (-5 * _DEG, 5 * _DEG, "PHYSICS"),

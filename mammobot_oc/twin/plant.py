@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .axial import grow_sheath, insertion_drag, slip_insertion, tail_tension
+from .axial import creep_travel, grow_sheath, insertion_drag, slip_insertion, tail_tension
 from .ccfit import fit_cc_curvature
 from .kinematics import base_rotation, play
 from .params import TwinParams, load_twin_params
@@ -99,6 +99,8 @@ class Twin:
         self._rng = np.random.default_rng(self.seed)
         self._t = 0.0
         self._insert_out = 0.0           # drive outputs after backlash (m)
+        self._insert_passed = 0.0        # insertion travel passed by the rollers (after creep)
+        self._tip_angle = 0.0
         self._tendon_out = 0.0
         self._channel_out = 0.0
         self._catheter_length = 0.0
@@ -122,6 +124,7 @@ class Twin:
         if not math.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be a positive duration in s, got {dt!r}")
         prm, drive = self.params, self.params.drive
+        insert_before = self._insert_out
         self._insert_out = play(self._insert_out, actuators.insert * drive.insert_per_rad,
                                 prm.axial.insert_backlash)
         self._tendon_out = play(self._tendon_out, actuators.tendon * drive.tendon_per_rad,
@@ -138,8 +141,9 @@ class Twin:
             self._sheath_length, self._channel_out, pressure, dt, p_threshold=ax.p_threshold,
             growth_rate=ax.growth_rate, feed_ratio=ax.feed_ratio, rate_factor=factor)
         contact = min(self._sheath_length, max(self._catheter_length, 0.0))
-        drag = insertion_drag(pressure, contact, prm.catheter.r_c, ax.tail_mu)
-        self._catheter_length = slip_insertion(self._catheter_length, self._insert_out, drag,
+        drag = insertion_drag(pressure, contact, prm.catheter.r_c, ax.tail_mu, self._tip_angle)
+        self._insert_passed += creep_travel(self._insert_out - insert_before, drag, ax.roller_grip)
+        self._catheter_length = slip_insertion(self._catheter_length, self._insert_passed, drag,
                                                ax.insertion_compliance)
         self._t += dt
         self._state = self._assemble(pressure=pressure, stalled=stalled)
@@ -159,6 +163,7 @@ class Twin:
             if not math.isfinite(float(value)):
                 raise ValueError(f"pose: {name} must be finite, got {value!r}")
         self._catheter_length = float(length)
+        self._insert_passed = float(length)
         self._sheath_length = float(length if sheath_length is None else sheath_length)
         self._tendon_out = float(tendon_displacement)
         self._roll = float(roll)
@@ -193,10 +198,12 @@ class Twin:
             for rounds in range(1, num.max_rounds + 1):
                 out = funcs["solve"](z, p, T_prev)
                 z = np.asarray(out[0]).ravel()
-                res = np.abs(np.asarray(out[1]).ravel())
+                res = np.asarray(out[1]).ravel()
                 if not np.all(np.isfinite(res)):
                     break
-                if np.all(res <= tol):
+                # converged: tip moment balanced, and the tendon taut and compatible or slack
+                tendon_ok = abs(res[1]) <= tol[1] or (z[1] == 0.0 and res[1] <= tol[1])
+                if abs(res[0]) <= tol[0] and tendon_ok:
                     sol = [np.asarray(v).ravel() for v in out[2:]]
                     return RodSolution(*sol, base_moment=float(z[0]), tension=float(z[1]),
                                        rounds=rounds)
@@ -216,6 +223,7 @@ class Twin:
         p = self._rod_vector(L, min(max(l_s, 0.0), L), overhang, self._tendon_out, pressure, g_local)
         sol = self._solve_rod(p, L)
         self._z = np.array([sol.base_moment, sol.tension])
+        self._tip_angle = float(sol.theta[-1])
         self._memory_dist, self._memory_T = L - sol.s, sol.T
 
         z_local, dz_tip = self._droop(sol, min(max(l_s, 0.0), L), overhang, g_local[2], pressure)
@@ -248,7 +256,7 @@ class Twin:
             tail_tension=tail_tension(pressure, sh.r_s), catheter_radius=cat.r_c,
             sheath_radius=sh.r_s, marker_length=cat.marker_length, stalled=bool(stalled),
             slack=bool(sol.tension <= 0.0), collapsed=bool(collapsed), actuators=realised,
-            solver_rounds=sol.rounds)
+            solver_rounds=sol.rounds, catheter_arclength=sol.s.copy())
 
     def _droop(self, sol: RodSolution, l_sheath: float, overhang: float, g_z: float,
                pressure: float):

@@ -30,8 +30,9 @@ of the tendon's length with the drive's displacement ``delta``::
     c = delta - int d u ds - int eps(T) ds - (path - L) eps(T_p) - c_drive T_p             (R3)
     eps(T) = T/EA + (1/EA_pl - 1/EA) F_s softplus((T - F_pl)/F_s)    (superelastic plateau)
 
-and the tendon cannot push: ``T_p >= 0``, ``c <= 0``, ``T_p c = 0``, written as the semi-smooth
-residual ``T_p - max(0, T_p + K_ref c)``. The rod is split into three segments at the stiffness
+and the tendon cannot push: ``T_p >= 0``, ``c <= 0``, ``T_p c = 0``. The residual is ``K_ref c``
+(N); a Newton step that would make ``T_p`` negative is replaced by ``T_p = 0`` and a step in the base
+moment alone, so a slack tendon is found exactly (converged when ``T_p = 0`` and ``c <= 0``). The rod is split into three segments at the stiffness
 step (``L - notch_length``) and at the end of the sheath, so no RK4 step straddles a jump.
 
 Shooting has two unknowns, the base moment ``m0 = M_w(0)`` and ``T_p``; the tip condition is
@@ -79,8 +80,8 @@ def build_planar_rod(n_steps: int, iterations: int = 2) -> dict[str, ca.Function
     Returns a dict with
 
     - ``"solve"``: ``(z0, p, T_prev) -> (z, res, s, x, y, theta, u, T)``: ``iterations`` Newton
-      iterations from ``z0 = [m0, T_p]``; ``res`` the residual at ``z``; node arc lengths ``s`` and
-      the shape, curvature and tension at the nodes.
+      iterations from ``z0 = [m0, T_p]``; ``res`` the residual at ``z`` (tip moment in N m,
+      ``K_ref c`` in N); node arc lengths ``s`` and the shape, curvature and tension at the nodes.
     - ``"residual"``: ``(z, p, T_prev) -> res`` (for other solvers and tests).
     - ``"grid"``: ``p -> s`` (the node arc lengths, to map the tension memory before a solve).
     """
@@ -157,7 +158,7 @@ def build_planar_rod(n_steps: int, iterations: int = 2) -> dict[str, ca.Function
         M_tip = 0.5 * q["h_over"] * (ca.cos(theta_L) * F_tip_x - ca.sin(theta_L) * F_tip_y)
         T_p = zz[1]
         c = (q["delta"] - X[4] - X[5] - (q["path"] - L) * eps(T_p) - q["c_drive"] * T_p)
-        res = ca.vertcat(M_w_L - M_tip, T_p - ca.fmax(0.0, T_p + q["K_ref"] * c))
+        res = ca.vertcat(M_w_L - M_tip, q["K_ref"] * c)
         shape = [ca.vertcat(*v) for v in (s_nodes, xs, ys, ths, us, Ts)]
         return res, shape
 
@@ -172,7 +173,10 @@ def build_planar_rod(n_steps: int, iterations: int = 2) -> dict[str, ca.Function
         det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
         dz0 = (J[1, 1] * r[0] - J[0, 1] * r[1]) / det
         dz1 = (-J[1, 0] * r[0] + J[0, 0] * r[1]) / det
-        zk = zk - ca.vertcat(dz0, dz1)
+        full = zk - ca.vertcat(dz0, dz1)
+        # a tendon cannot push: project onto T_p = 0 and solve the moment alone there
+        slack = ca.vertcat(zk[0] - r[0] / J[0, 0], 0.0)
+        zk = ca.if_else(full[1] < 0.0, slack, full)
     res_k, shape_k = shoot(zk)
     solve = ca.Function("rod_solve", [z, p, T_prev], [zk, res_k, *shape_k],
                         ["z0", "p", "T_prev"], ["z", "res", "s", "x", "y", "theta", "u", "T"])

@@ -63,6 +63,7 @@ class TwinState:
     collapsed: bool                   #: sheath kinked (overhang moment above collapse) or flaccid
     actuators: ActuatorPositions      #: actuator positions realised after backlash
     solver_rounds: int = 0            #: Newton rounds used by the rod solve (two iterations each)
+    catheter_arclength: np.ndarray | None = None   #: (N,) arc length of each centreline node (m)
 
     @property
     def delta_s(self) -> float:

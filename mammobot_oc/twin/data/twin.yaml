@@ -32,6 +32,7 @@ axial:
   feed_ratio: 0.5           # PHYSICS: one unit of spool payout gives half a unit of growth
   tail_mu: 0.2              # assumption: tail-catheter friction (PHYSICS: drag of order mu P 2 pi r_c per m)
   insertion_compliance: 0.3 mm/N  # assumption: rollers and servo position gain
+  roller_grip: 10 N         # assumption: creep of the insertion rollers (half the travel passes at this drag)
   insert_backlash: 0.05 mm  # assumption
   channel_backlash: 0.05 mm # assumption
 mount:
