@@ -310,7 +310,8 @@ def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOption
 
 def _ipopt(problem, z0, p_ref, data, w, lo, hi, options: FitOptions) -> _Local:
     solver = problem.ipopt()
-    par = np.concatenate([p_ref, data.ravel(order="F"), w.ravel()])
+    par = np.concatenate([np.asarray(p_ref).ravel(), np.asarray(data).ravel(order="F"),
+                          np.asarray(w).ravel()])
     sol = solver(x0=np.clip(z0, lo, hi), p=par, lbx=lo, ubx=hi)
     stats_ = solver.stats()
     z = np.asarray(sol["x"]).ravel()
@@ -411,6 +412,23 @@ def _verdict(names, values, stderr, corr, at_bound, rank_ok):
     return (summary, *notes), True
 
 
+def _determined_combination(names, values, J, sigma) -> str:
+    """The product of powers of the parameters that the data do determine, in words.
+
+    The best-determined direction of ``z = log p`` is the eigenvector ``v`` of ``J^T J`` with the
+    largest eigenvalue ``lambda``; scaled so that its largest exponent is 1, ``prod p_i^(v_i)`` is
+    known to the relative standard error ``sigma / (sqrt(lambda) max|v|)``.
+    """
+    eig, vecs = np.linalg.eigh(J.T @ J)
+    v = vecs[:, -1]
+    v = v / v[np.argmax(np.abs(v))]
+    value = float(np.prod(values ** v))
+    rel = sigma / math.sqrt(max(eig[-1], 1e-300))
+    terms = " ".join(f"{name}^{e:+.2f}" for name, e in zip(names, v) if abs(e) > 0.005)
+    return (f"what the data do determine is the combination {terms} = {value:.4g} (SI), to "
+            f"{rel:.2%}")
+
+
 @functools.lru_cache(maxsize=64)
 def _registered_model(name: str, robot: RobotParams, free: tuple[str, ...] | None) -> Model:
     # models are pure and RobotParams is frozen: one build (and one set of residual Functions
@@ -441,8 +459,10 @@ def fit_model(model: Model | str, dataset: CurvatureDataset, options: FitOptions
     label = label or model.name
     n = len(dataset)
     problem = least_squares_problem(model, n, options.residual)
-    data = _data_matrix(problem, dataset)
-    weights = np.ones((1, n))
+    # converted to casadi.DM once: numpy -> DM conversion of the data on every call costs more
+    # than evaluating the residuals (measured: 0.54 ms vs 0.29 ms per call at 1134 rows)
+    data = ca.DM(_data_matrix(problem, dataset))
+    weights = ca.DM.ones(1, n)
     p_ref, lo, hi, slo, shi = _bounds_and_reference(model, options)
     n_p = p_ref.size
 
@@ -481,6 +501,8 @@ def fit_model(model: Model | str, dataset: CurvatureDataset, options: FitOptions
     at_bound = tuple(bool(abs(best.z[i] - lo[i]) < 1e-9 or abs(best.z[i] - hi[i]) < 1e-9)
                      for i in range(n_p))
     verdict, identifiable = _verdict(model.free, values, stderr, corr, at_bound, rank_ok)
+    if not identifiable and n_p > 1 and math.isfinite(sigma):
+        verdict = verdict + (_determined_combination(model.free, values, J, sigma),)
 
     curv_res = kappa - dataset.kappa
     tip_rmse_mm = math.nan
@@ -521,12 +543,12 @@ def _cross_validate(problem, p_ref, data, z_full, lo, hi, options, dataset):
     k = min(options.cv_folds, n // 2)
     kappa_meas = dataset.kappa
     if k < 2:
-        kappa = np.asarray(problem.evaluate(z_full, p_ref, data, np.ones((1, n)))[5]).ravel()
+        kappa = np.asarray(problem.evaluate(z_full, p_ref, data, ca.DM.ones(1, n))[5]).ravel()
         return kappa - kappa_meas, 0
     fold = fold_assignment(n, k, options.seed)
     held_out = np.empty(n)
     for i in range(k):
-        w = (fold != i).astype(float).reshape(1, -1)
+        w = ca.DM((fold != i).astype(float).reshape(1, -1))
         # warm start from the full fit: the training optimum is unique and close to it
         local = _local(problem, z_full, p_ref, data, w, lo, hi, options)
         kappa = np.asarray(problem.evaluate(local.z, p_ref, data, w)[5]).ravel()

@@ -15,9 +15,11 @@ import time
 from pathlib import Path
 from typing import Callable
 
+import numpy as np
 import pandas as pd
 import yaml
 
+from ..models.consistent import CONSISTENT_NAME, ConsistentSettings, build_consistent
 from ..params import load_robot_params
 from .datasets import CurvatureDataset, load_curvature_dataset
 from .fitter import FitOptions, fit_model
@@ -58,6 +60,9 @@ class StudyConfig:
     fit_k2_offset: bool = True                   # add the labelled extra "K2+r_o"
     figure: bool = True
     options: FitOptions = dataclasses.field(default_factory=FitOptions)
+    #: settings of the consistent model MC (ConsistentSettings keys with units, e.g.
+    #: ``tendon_path: 0.5 m`` measured on your rig)
+    consistent: dict = dataclasses.field(default_factory=dict)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "StudyConfig":
@@ -79,6 +84,9 @@ class StudyConfig:
             data["options"] = FitOptions.from_dict(data["options"] or {}, f"{source}: options")
         if "models" in data:
             data["models"] = tuple(data["models"])
+        if "consistent" in data:
+            data["consistent"] = dict(data["consistent"] or {})
+            ConsistentSettings.from_dict(data["consistent"], source=f"{source}: consistent")
         return cls(**data)
 
 
@@ -123,25 +131,46 @@ class Table2Study:
                                      r.value(name) / table1[name]})
         return pd.DataFrame(rows)
 
+    def data_slope_per_m_per_mm(self, length_mm: float = 60.0) -> tuple[float, float]:
+        """Model-free tendon authority: slope of measured curvature against pull (1/m per mm).
+
+        Least-squares line through the rows at the length nearest ``length_mm``, pull up to 3 mm
+        (below the dead band's and the plateau's influence); returns (slope, the length used).
+        """
+        frame = self.dataset.frame
+        lengths = frame["length_mm"].to_numpy(float)
+        nearest = lengths[np.argmin(np.abs(lengths - length_mm))]
+        rows = (lengths == nearest) & (frame["tendon_disp_mm"].to_numpy(float) <= 3.0)
+        if rows.sum() < 2:
+            return math.nan, nearest
+        slope = np.polyfit(frame["tendon_disp_mm"].to_numpy(float)[rows], self.dataset.kappa[rows],
+                           1)[0]
+        return float(slope), float(nearest)
+
     def table1_sentence(self) -> str:
         """Why Table I and the fit differ, with the numbers (PAPER_NOTES item 5)."""
         paper = load_robot_params("paper", warn=False)
         robot = self.dataset.robot
         at_table1 = robot.replace(E_t=paper.E_t, EI_c=paper.EI_c).tendon_authority_per_m_per_mm()
-        try:
-            m2 = self.result("M2")
-        except KeyError:
-            return ("Table I's stiffness values, taken in SI, make the tendon nearly powerless "
-                    f"({at_table1:.3g} 1/m per mm of pull at l = 60 mm; PAPER_NOTES item 5).")
-        fitted = robot.replace(E_t=m2.value("E_t"), EI_c=m2.value("EI_c"))
-        return (f"Table I's E_t = {paper.E_t / 1e6:g} MPa with EI_c = {paper.EI_c:.4g} N m^2, taken "
+        slope, at_length = self.data_slope_per_m_per_mm()
+        text = (f"Table I's E_t = {paper.E_t / 1e6:g} MPa with EI_c = {paper.EI_c:.4g} N m^2, taken "
                 f"in SI, moves the curvature by {at_table1:.3g} 1/m per mm of tendon pull at "
-                f"l = 60 mm (PAPER_NOTES item 5), while these data need "
-                f"{fitted.tendon_authority_per_m_per_mm():.3g} 1/m per mm: the fit finds "
-                f"E_t = {m2.value('E_t') / 1e9:.3g} GPa (x{m2.value('E_t') / paper.E_t:.3g}) and "
-                f"EI_c = {m2.value('EI_c'):.3g} N m^2 (x{m2.value('EI_c') / paper.EI_c:.3g}). "
-                f"The printed values cannot be SI values of this robot; the fitted E_t lies in "
-                f"NiTi's 40-75 GPa only when the data come from a NiTi tendon.")
+                f"l = 60 mm (PAPER_NOTES item 5); these data move it by {slope:.3g} 1/m per mm "
+                f"(measured slope at l = {at_length:g} mm), {slope / at_table1:.3g} times more, "
+                f"so no fit can return Table I's values.")
+        fitted = [r for r in self.results if "E_t" in r.names]
+        good = [r for r in fitted if r.identifiable]
+        bad = [r for r in fitted if not r.identifiable]
+        if bad:
+            text += (" " + ", ".join(r.label for r in bad) + " cannot identify E_t and the bending "
+                     "stiffness separately here (only a combination is determined; see "
+                     "Identifiability), so their values are not estimates of material constants.")
+        for r in good:
+            stiff = "EI_c" if "EI_c" in r.names else "E_c"
+            text += (f" {r.label} identifies E_t = {r.value('E_t') / 1e9:.3g} GPa "
+                     f"(+/- {r.std_error('E_t') / 1e9:.2g}) and {stiff} = {r.value(stiff):.3g} "
+                     f"{r.units[r.names.index(stiff)]}.")
+        return text
 
     def format(self) -> str:
         """Table II (ours beside the paper's), Table I comparison and the verdicts, as text."""
@@ -240,5 +269,9 @@ def run_table2(config: StudyConfig | None = None, *, dataset: CurvatureDataset |
             if progress is not None:
                 progress(f"[{i}/{len(jobs)}] skipped M3: {dataset.source} has no delta_s_mm")
             continue
-        results.append(fit_model(name, dataset, config.options, progress=progress, **kwargs))
+        model = name
+        if name == CONSISTENT_NAME and config.consistent:
+            settings = ConsistentSettings.from_dict(config.consistent, source="consistent")
+            model = build_consistent(dataset.robot, settings=settings)
+        results.append(fit_model(model, dataset, config.options, progress=progress, **kwargs))
     return Table2Study(dataset, tuple(results), config, time.perf_counter() - t0)
