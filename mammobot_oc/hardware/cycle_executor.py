@@ -209,12 +209,23 @@ class CycleExecutor(abc.ABC):
             raise ExecutorFaulted(f"the executor stopped safely ({self.fault_reason}); "
                                   "close and open it again to continue")
 
+    def _heartbeat(self) -> None:
+        """Bus traffic while no command runs (keeps the bridge's watchdog fed); default: none."""
+
     def _watch(self) -> None:
+        # Runs while open: holds the actuators when commands stop, and reads back between commands,
+        # which feeds the bridge's own watchdog and catches faults (overload) while idle.
         timeout = self.config.safety.watchdog_timeout
         while not self._watchdog_stop.wait(min(0.05, timeout / 4)):
             if not self._lock.acquire(blocking=False):
                 continue                                   # a command is running
             try:
+                if self.state in ("ready", "holding"):
+                    try:
+                        self._heartbeat()
+                    except HardwareError as exc:
+                        self.safe_stop(f"fault while idle: {exc}")
+                        continue
                 if self.state == "ready" and self.clock() - self._last_command_t > timeout:
                     self.hold(f"watchdog: no command for {timeout:g} s")
             finally:

@@ -145,6 +145,19 @@ class DynamixelBus:
             return None, result, error
         self._transact(f"write {reg.name} = {value} to ID {dxl_id}", dxl_id, attempt)
 
+    def write_without_reply(self, dxl_id: int, reg: Register, value: int) -> None:
+        """Write one register without waiting for a status packet (for a device whose status
+        return level suppresses write replies); verify with :meth:`read`."""
+        self._require_open()
+        fn = {1: self._ph.write1ByteTxOnly, 2: self._ph.write2ByteTxOnly,
+              4: self._ph.write4ByteTxOnly}[reg.size]
+        with self.lock:
+            self._port.is_using = False
+            result = fn(self._port, dxl_id, reg.address, reg.to_raw(value))
+        if result != sdk.COMM_SUCCESS:
+            raise CommError(f"write {reg.name} = {value} to ID {dxl_id}: "
+                            f"{self._ph.getTxRxResult(result)}", device_id=dxl_id, result=result)
+
     # ------------------------------------------------------------------ group transactions
     def sync_write(self, reg: Register, values: dict[int, int]) -> None:
         """SYNC_WRITE ``reg`` on several devices in one packet (no status packets)."""

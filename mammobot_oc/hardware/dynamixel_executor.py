@@ -59,6 +59,13 @@ class DynamixelExecutor(CycleExecutor):
         rpm_per_rad_s = 60.0 / (2 * math.pi)
         for axis in self.axes:
             ax = cfg.axis(axis)
+            if bus.read(ax.id, table["status_return_level"]) != 2:
+                # below 2 a servo does not answer writes: set it without waiting, then verify
+                bus.write_without_reply(ax.id, table["status_return_level"], 2)
+                if bus.read(ax.id, table["status_return_level"]) != 2:
+                    raise HardwareError(f"{axis} (ID {ax.id}): status return level stays below 2")
+                log.info("%s (ID %d): status return level set to 2 (reply to every instruction)",
+                         axis, ax.id)
             bus.write(ax.id, table["torque_enable"], 0)
             if table.protocol == 1.0:
                 for name in ("cw_angle_limit", "ccw_angle_limit"):
@@ -67,10 +74,6 @@ class DynamixelExecutor(CycleExecutor):
             elif bus.read(ax.id, table["operating_mode"]) != 4:
                 bus.write(ax.id, table["operating_mode"], 4)    # extended position
             bus.write(ax.id, table["return_delay"], round(cfg.bus.return_delay / 2e-6))
-            if bus.read(ax.id, table["status_return_level"]) != 2:
-                log.info("%s (ID %d): status return level set to 2 (reply to every instruction)",
-                         axis, ax.id)
-                bus.write(ax.id, table["status_return_level"], 2)
             counts = round(ax.speed * rpm_per_rad_s / table.speed_rpm_per_count)
             bus.write(ax.id, speed_reg, max(counts, 1) if ax.speed > 0 else 0)
         present = self._read_servos()
@@ -122,6 +125,11 @@ class DynamixelExecutor(CycleExecutor):
             # SYNC_WRITE has no status packet: a packet lost on the wire shows up here
             log.warning("goal positions of IDs %s not received (sync write lost); re-sent", lost)
             self.bus.sync_write(self.table["goal_position"], self._goal_ticks)
+        if self.regulator is not None:
+            self.regulator.read()
+
+    def _heartbeat(self) -> None:
+        self._read_servos()               # also raises on an error bit (overload while idle)
         if self.regulator is not None:
             self.regulator.read()
 

@@ -29,6 +29,7 @@ Run stand-alone with ``mammobot-oc rig emulate --protocol 2`` (prints the port).
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
 import logging
 import math
@@ -379,10 +380,12 @@ class BusEmulator:
         else:
             self.faults.append([fault, fault.count])
 
-    def _take_fault(self, kind: str, dxl_id: int) -> Fault | None:
+    def _take_fault(self, kind: str, dxl_id: int, *, exact: bool = False) -> Fault | None:
+        # exact: only a fault aimed at this device (a broadcast packet reaching one flaky servo)
         for entry in self.faults:
             fault, remaining = entry
-            if fault.kind == kind and (fault.target_id is None or fault.target_id == dxl_id):
+            if fault.kind == kind and (fault.target_id == dxl_id or
+                                       (fault.target_id is None and not exact)):
                 entry[1] -= 1
                 if entry[1] <= 0:
                     self.faults.remove(entry)
@@ -472,7 +475,7 @@ class BusEmulator:
             stride = 1 + length
             for k in range(0, len(body) - stride + 1, stride):
                 device = self.devices.get(body[k])
-                if device is not None:
+                if device is not None and self._take_fault("drop", device.dxl_id, exact=True) is None:
                     error, written = device.write(address, body[k + 1:k + stride], now)
                     self._record(now, device, written)
             return []
@@ -497,7 +500,7 @@ class BusEmulator:
         replies = []
         for dxl_id, address, length in requests:     # daisy-chain order: as listed
             device = self.devices.get(dxl_id)
-            if device is None:
+            if device is None or self._take_fault("drop", dxl_id, exact=True) is not None:
                 continue
             data, error = device.read(address, length, now)
             replies.append((device, self._status(device, error, data)))
@@ -553,14 +556,9 @@ def emulator_config_for(rig, *, wire_time: bool = False) -> EmulatorConfig:
 
 
 # ---------------------------------------------------------------------- the process
-def _wait_until(deadline: float) -> None:
-    # sleep while far, spin for the last 2 ms: time.sleep overshoots by ~0.1 ms, too coarse at 1 Mbps
-    while True:
-        remaining = deadline - time.monotonic()
-        if remaining <= 0:
-            return
-        if remaining > 0.002:
-            time.sleep(remaining - 0.002)
+#: below this lead time a due reply is awaited by spinning: select/sleep overshoot by ~0.1 ms,
+#: too coarse at 1 Mbps (a 4-servo state read is about 0.6 ms on the wire)
+_SPIN_S = 0.002
 
 
 def _serve(config: EmulatorConfig, conn) -> None:
@@ -573,9 +571,18 @@ def _serve(config: EmulatorConfig, conn) -> None:
     conn.send(os.ttyname(slave))
     byte_time = 10.0 / config.baud            # 8N1: 10 bits per byte
     bus_free_at = 0.0
+    outgoing: collections.deque = collections.deque()    # (due time, status packet), in bus order
+    idle_timeout = 0.01 if bus.pressure is not None else 0.1
     try:
         while True:
-            timeout = 0.01 if bus.pressure is not None else 0.1
+            now = time.monotonic()
+            while outgoing and outgoing[0][0] <= now:
+                os.write(master, outgoing.popleft()[1])
+            if outgoing:
+                lead = outgoing[0][0] - now
+                timeout = 0.0 if lead < _SPIN_S else min(idle_timeout, lead - _SPIN_S)
+            else:
+                timeout = idle_timeout
             ready, _, _ = select.select([master, conn], [], [], timeout)
             now = time.monotonic()
             if conn in ready:
@@ -597,7 +604,7 @@ def _serve(config: EmulatorConfig, conn) -> None:
                         bus.inject(args[0])
                         result = None
                     elif op == "state":
-                        result = bus.state(time.monotonic())
+                        result = bus.state(now)
                     elif op == "poke":
                         bus.poke(*args)
                         result = None
@@ -611,19 +618,19 @@ def _serve(config: EmulatorConfig, conn) -> None:
                 if bus.disconnected:
                     continue                    # bytes lost on a cut cable
                 for packet in parser.feed(data):
-                    start = max(now, bus_free_at)
-                    t = start + (len(packet.raw) * byte_time if config.wire_time else 0.0)
-                    handled_at = t if config.wire_time else time.monotonic()
-                    replies = bus.handle(packet, handled_at)
-                    for device, reply in replies:
+                    # the host's bytes occupy the wire first, then each addressed device answers
+                    # after its return delay, one after the other (daisy chain)
+                    t = max(now, bus_free_at)
+                    if config.wire_time:
+                        t += len(packet.raw) * byte_time
+                    for device, reply in bus.handle(packet, now):
                         reply, extra = bus.postprocess(reply, device.dxl_id)
                         t += device.return_delay_s + extra
                         if config.wire_time:
                             t += len(reply) * byte_time
-                        _wait_until(t)
-                        os.write(master, reply)
+                        outgoing.append((t, reply))
                     bus_free_at = t
-            bus.tick(time.monotonic())
+            bus.tick(now)
     finally:
         os.close(master)
         os.close(slave)

@@ -1,0 +1,405 @@
+"""The unmodified dynamixel-sdk against the pty emulator, on both protocols: every bus operation the
+executor uses, the duty cycle as the emulator recorded it, injected faults, watchdog and limits."""
+
+import logging
+import math
+import re
+import threading
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mammobot_oc.hardware import (MX64_P1, MX64_P2, Command, CommandRefused, CommError, DeviceError,
+                                  DynamixelExecutor, EmulatorConfig, EmulatorProcess, ExecutorFaulted,
+                                  Fault, RigConfig, check_rig, emulator_config_for)
+from mammobot_oc.hardware.control_table import pressure_table, servo_table
+from mammobot_oc.hardware.dxl_bus import DynamixelBus
+
+DEG = math.pi / 180
+PROTOCOLS = [1, 2]
+# Short phases so cycles run in a fraction of a second; durations are checked with tolerances below.
+T1, T2 = 0.06, 0.04
+# Lower timing tolerance: the emulator stamps a packet when its process reads it, which a loaded
+# 2-core machine can delay by a scheduler slice or two for one packet and not the next.
+EARLY_S = 0.025
+# Upper tolerance: the phase timer only ends a phase late, by scheduling delay and one read-back
+# round trip; 0.5 s keeps the test meaningful (t1 = 60 ms) yet robust on a loaded machine.
+LATE_S = 0.5
+# Wall-clock bound for waiting on the emulator's safe state (the bridge watchdog is 0.2 s).
+WAIT_S = 10.0
+
+
+def _rig(protocol, **safety):
+    rig = RigConfig()
+    return rig.replace(bus=rig.bus.replace(protocol=protocol),
+                       duty_cycle=rig.duty_cycle.replace(t1=T1, t2=T2),
+                       pressure=rig.pressure.replace(bridge_watchdog=0.2),
+                       safety=rig.safety.replace(**safety) if safety else rig.safety)
+
+
+@pytest.fixture(params=PROTOCOLS, ids=["P1", "P2"])
+def protocol(request):
+    return request.param
+
+
+@pytest.fixture
+def emulator(protocol):
+    emu = EmulatorProcess(emulator_config_for(_rig(protocol)))
+    emu.start()
+    yield emu
+    emu.stop()
+    assert not emu.alive
+
+
+@pytest.fixture
+def bus(emulator, protocol):
+    b = DynamixelBus(emulator.port, 1_000_000, float(protocol), retries=1)
+    b.open()
+    yield b
+    b.close()
+
+
+def _wait_for(predicate, what):
+    deadline = time.monotonic() + WAIT_S
+    while time.monotonic() < deadline:
+        if predicate():
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def _safe(emulator):
+    state = emulator.state()
+    return state["pressure"]["vent"] == 1 and all(s["torque_enable"] == 0 for s in state["servos"].values())
+
+
+# ---------------------------------------------------------------------- raw SDK operations
+def test_ping_reports_model_numbers_and_missing_ids_time_out(bus, protocol):
+    table = servo_table(float(protocol))
+    assert [bus.ping(i) for i in (1, 2, 3, 4)] == [table.model_number] * 4
+    assert bus.ping(20) == pressure_table(float(protocol)).model_number
+    with pytest.raises(CommError, match="ping ID 9.*after 2 attempts"):
+        bus.ping(9)
+
+
+def test_read_write_all_sizes_and_signed_positions(bus, protocol, emulator):
+    t = servo_table(float(protocol))
+    bus.write(1, t["return_delay"], 0)                          # 1 byte
+    assert bus.read(1, t["return_delay"]) == 0
+    bus.write(1, t[t.speed_register], 123)                       # 2 (P1) or 4 (P2) bytes
+    assert bus.read(1, t[t.speed_register]) == 123
+    if protocol == 1:
+        bus.write(1, t["cw_angle_limit"], 4095)
+        bus.write(1, t["ccw_angle_limit"], 4095)
+        goal = -20000                                            # multi-turn, about -4.9 turns
+    else:
+        bus.write(1, t["operating_mode"], 4)
+        goal = -131073                                           # wire bytes FF FF FD FF: stuffing
+    bus.write(1, t["goal_position"], goal)
+    assert bus.read(1, t["goal_position"]) == goal
+    assert emulator.state()["servos"][1]["multi_turn"]
+
+
+def test_sync_write_and_group_read_in_daisy_chain_order(bus, protocol):
+    t = servo_table(float(protocol))
+    for i in (1, 2, 3, 4):
+        bus.write(i, t["torque_enable"], 0)
+        if protocol == 1:
+            bus.write(i, t["cw_angle_limit"], 4095)
+            bus.write(i, t["ccw_angle_limit"], 4095)
+        else:
+            bus.write(i, t["operating_mode"], 4)
+    goals = {1: -4000, 2: 5000, 3: 0, 4: 12345}
+    bus.sync_write(t["goal_position"], goals)
+    order = [4, 2, 1, 3]                                        # replies must follow this order
+    block = bus.read_block(order, t, *t.state_block)
+    assert list(block) == order
+    assert {i: block[i]["goal_position"] for i in goals} == goals
+    # torque is off: nothing moves
+    assert all(block[i]["moving"] == 0 for i in order)
+
+
+def test_motion_toward_goal_at_profile_velocity(bus, protocol):
+    t = servo_table(float(protocol))
+    bus.write(2, t["torque_enable"], 0)
+    if protocol == 2:
+        bus.write(2, t["operating_mode"], 4)
+    else:
+        bus.write(2, t["cw_angle_limit"], 4095)
+        bus.write(2, t["ccw_angle_limit"], 4095)
+    bus.write(2, t[t.speed_register], 0)                         # 0: no-load maximum, 63 rpm
+    bus.write(2, t["torque_enable"], 1)
+    bus.write(2, t["goal_position"], -2048)                      # half a turn back: 0.5 s at 63 rpm
+    assert bus.read(2, t["moving"]) == 1
+    _wait_for(lambda: bus.read(2, t["present_position"]) == -2048, "the servo to reach its goal")
+    assert bus.read(2, t["moving"]) == 0
+
+
+def test_device_errors_are_decoded(bus, protocol):
+    t = servo_table(float(protocol))
+    if protocol == 1:
+        # joint mode (default angle limits 0..4095): a goal outside is the angle-limit error bit
+        with pytest.raises(DeviceError, match="angle limit error"):
+            bus.write(1, t["goal_position"], 5000)
+    else:
+        bus.write(1, t["torque_enable"], 1)
+        with pytest.raises(DeviceError, match="access error"):
+            bus.write(1, t["operating_mode"], 4)               # EEPROM with torque on
+        with pytest.raises(DeviceError, match="data limit error"):
+            bus.write(1, t["goal_position"], 5000)             # position mode: 0..4095
+
+
+def test_status_return_level_is_honoured_and_restored_by_open(emulator, protocol):
+    emulator.poke(3, "status_return_level", 1)                  # reads only: writes get no reply
+    b = DynamixelBus(emulator.port, 1_000_000, float(protocol), retries=0)
+    b.open()
+    try:
+        t = servo_table(float(protocol))
+        assert b.read(3, t["status_return_level"]) == 1
+        with pytest.raises(CommError, match="no status packet"):
+            b.write(3, t["led"], 1)
+    finally:
+        b.close()
+    with DynamixelExecutor(_rig(protocol), port=emulator.port):
+        state = emulator.state()["servos"]
+        assert state[3]["status_return_level"] == 2
+        assert all(s["return_delay"] == 0 and s["multi_turn"] and s["torque_enable"] for s in state.values())
+
+
+def test_wire_time_and_return_delay_are_charged(protocol):
+    # at 57600 baud a 4-servo state read is about 100 bytes on the wire: at least 17 ms
+    config = EmulatorConfig(protocol=float(protocol), baud=57600, wire_time=True)
+    with EmulatorProcess(config) as emu:
+        b = DynamixelBus(emu.port, 57600, float(protocol))
+        b.open()
+        try:
+            t = servo_table(float(protocol))
+            start, length = t.span(*t.state_block)
+            b.read_block([1, 2, 3, 4], t, *t.state_block)        # warm-up
+            t0 = time.monotonic()
+            b.read_block([1, 2, 3, 4], t, *t.state_block)
+            elapsed = time.monotonic() - t0
+        finally:
+            b.close()
+    # BULK_READ: 7 bytes + 3 per ID; SYNC_READ: 14 bytes + 1 per ID; status: 6 or 11 + data
+    request = 7 + 3 * 4 if protocol == 1 else 14 + 4
+    status = 6 + length if protocol == 1 else 11 + length
+    wire = (request + 4 * status) * 10 / 57600 + 4 * 500e-6      # + default return delay 500 us
+    # a lower bound only (the emulator must not answer before the bytes could have crossed the
+    # wire); no upper bound: scheduling delays are not the emulator's
+    assert elapsed >= wire * 0.99
+
+
+# ---------------------------------------------------------------------- the executor
+def _events(history, register):
+    return [e for e in history if e.register == register]
+
+
+def test_duty_cycle_recorded_by_the_emulator(emulator, protocol):
+    rig = _rig(protocol)
+    with DynamixelExecutor(rig, port=emulator.port) as ex:
+        emulator.clear_history()
+        ex.apply(Command(insert_m=1.0, tendon_m=0.6e-3))          # growth, tendon in the low phase
+        ex.apply(Command(insert_m=1.0))
+        ex.apply(Command(insert_m=1.0))
+        ex.apply(Command(insert_m=-1.0, tendon_m=-0.6e-3, tendon_phase="high"))   # retraction
+        ex.apply(Command(tendon_m=0.3e-3))                        # steering only
+    history = emulator.history()
+    goals = _events(history, "goal_position")
+    by_id = {i: [e.value for e in goals if e.device_id == i] for i in (1, 2, 3, 4)}
+    tick = 4096 / 360                                            # ticks per degree
+    pull = 0.6e-3 / 0.003 / DEG                                  # tendon degrees for 0.6 mm
+    # +20/-15 deg per growth cycle, mirrored for retraction; channel +10/-10 deg
+    insert_deg = [20, 5, 25, 10, 30, 15, -5, 10, 10]
+    channel_deg = [10, 10, 20, 20, 30, 30, 20, 20, 20]
+    tendon_deg = [0, pull, pull, pull, pull, pull, 0, 0, pull / 2]
+    # exact: every phase writes its goals once, in order (9 phases); ticks are rounded angles
+    assert by_id[1] == [round(d * tick) for d in insert_deg]
+    assert by_id[3] == [round(d * tick) for d in channel_deg]
+    assert by_id[2] == [round(d * tick) for d in tendon_deg]
+    assert by_id[4] == [0] * 9
+    pressures = [e for e in history if e.register == "goal_pressure"]
+    assert [e.value for e in pressures] == [1350, 1050] * 4 + [1050]      # 0.1 kPa abs
+    # each phase starts with its pressure write; its duration is the gap to the next phase
+    durations = np.diff([e.t for e in pressures] + [_events(history, "vent")[-1].t])
+    for measured, planned in zip(durations, [T1, T2] * 4 + [T2]):
+        assert planned - EARLY_S <= measured <= planned + LATE_S
+    # pressure and goals of one phase: pressure first, then one SYNC_WRITE of all goals
+    first_goal = next(e for e in goals if e.device_id == 1)
+    assert pressures[0].t <= first_goal.t
+    assert max(e.value for e in pressures) <= round(rig.duty_cycle.p_max_abs / 100)
+
+
+def test_report_says_what_the_actuators_did(emulator, protocol):
+    rig = _rig(protocol).replace(insert=RigConfig().insert.replace(speed=0.0),
+                                 channel=RigConfig().channel.replace(speed=0.0))
+    with DynamixelExecutor(rig, port=emulator.port) as ex:
+        applied = ex.apply(Command(insert_m=1.0))
+        _wait_for(lambda: not ex.read().moving, "the servos to settle")
+        report = ex.read()
+    assert [p.name for p in applied.phases] == ["grow-high", "grow-low"]
+    assert applied.pressure_setpoint_abs == 105e3
+    # half a tick of rounding (0.044 deg) in both the goal and the read-back
+    np.testing.assert_allclose([report.angles.insert, report.angles.channel], [5 * DEG, 10 * DEG],
+                               atol=2 * math.pi / 4096)
+    np.testing.assert_allclose(report.insert_m, 5 * DEG * 0.01, atol=0.01 * 2 * math.pi / 4096)
+
+
+def test_pressure_maximum_is_never_exceeded(emulator, protocol, caplog):
+    rig = _rig(protocol)
+    with DynamixelExecutor(rig, port=emulator.port) as ex:
+        with caplog.at_level(logging.WARNING):
+            setpoint = ex.regulator.set_pressure(400e3)
+        assert setpoint <= rig.duty_cycle.p_max_abs
+        assert "clipped to the maximum 150.0 kPa" in caplog.text
+        emulator.poke(20, "max_pressure", 1400)                  # the bridge clamps on its own too
+        ex.bus.write(20, ex.regulator.table["goal_pressure"], 1500)
+        assert emulator.state()["pressure"]["goal_pa"] == 140e3
+
+
+# ---------------------------------------------------------------------- faults
+def test_transient_drop_is_retried_and_logged(emulator, protocol, caplog):
+    with DynamixelExecutor(_rig(protocol), port=emulator.port) as ex:
+        emulator.inject(Fault("drop", target_id=20, count=1))
+        with caplog.at_level(logging.WARNING):
+            ex.apply(Command(insert_m=1.0))
+        assert "attempt 1 of 3" in caplog.text
+        assert ex.state == "ready"
+
+
+def test_lost_sync_write_is_detected_and_resent(emulator, protocol, caplog):
+    with DynamixelExecutor(_rig(protocol), port=emulator.port) as ex:
+        emulator.inject(Fault("drop", target_id=0xFE, count=1))     # the next broadcast packet
+        with caplog.at_level(logging.WARNING):
+            ex.apply(Command(insert_m=1.0))
+        assert "sync write lost" in caplog.text
+        goals = {i: s["goal_position"] for i, s in emulator.state()["servos"].items()}
+        assert goals[1] == round(5 * 4096 / 360)
+
+
+@pytest.mark.parametrize("fault, message", [
+    (Fault("drop", target_id=1, count=50), "no status packet"),
+    (Fault("corrupt", target_id=2, count=50), "Incorrect status packet"),
+    (Fault("delay", target_id=3, count=50, delay_s=0.08), "no status packet|Incorrect status packet"),
+    (Fault("overload", target_id=2), "device 2 reports .*overload"),
+])
+def test_faults_give_clear_errors_and_end_safe(emulator, protocol, fault, message, caplog):
+    with DynamixelExecutor(_rig(protocol), port=emulator.port) as ex:
+        ex.apply(Command(tendon_m=1e-4))
+        with caplog.at_level(logging.ERROR):
+            emulator.inject(fault)
+            # the fault surfaces in this command, or first in the idle read-back (then the
+            # command is refused with the reason of that safe stop): both are clear errors
+            with pytest.raises((CommError, DeviceError, ExecutorFaulted)) as raised:
+                ex.apply(Command(insert_m=1.0))
+        reason = ex.fault_reason if raised.type is ExecutorFaulted else str(raised.value)
+        assert re.search(message, reason), reason
+        assert re.search(r"safe stop: fault (during phase|while idle)", caplog.text)
+        assert ex.state == "faulted"
+        with pytest.raises(ExecutorFaulted, match="stopped safely"):
+            ex.apply(Command(insert_m=1.0))
+        emulator.inject(Fault("clear"))
+    _wait_for(lambda: _safe(emulator), "vented pressure and torque off")
+
+
+def test_disconnect_ends_safe_through_the_bridge_watchdog(emulator, protocol, caplog):
+    with DynamixelExecutor(_rig(protocol), port=emulator.port) as ex:
+        ex.apply(Command(insert_m=1.0))
+        ex.regulator.set_pressure(120e3)
+        emulator.inject(Fault("disconnect"))
+        with caplog.at_level(logging.ERROR), pytest.raises(CommError, match="after 3 attempts"):
+            ex.apply(Command(insert_m=1.0))
+        assert "could not vent" in caplog.text                   # the host cannot reach the bus...
+        _wait_for(lambda: _safe(emulator), "the bridge watchdog")   # ...the bridge vents itself
+        assert emulator.state()["pressure"]["status"] & 4         # watchdog flag
+        emulator.inject(Fault("reconnect"))
+
+
+def test_interrupt_ends_safe(emulator, protocol, caplog):
+    rig = _rig(protocol)
+    calls = {"n": 0}
+
+    def clock():                       # Ctrl-C arrives while the first phase is running
+        if threading.current_thread() is threading.main_thread():
+            calls["n"] += 1
+            if calls["n"] == 4:
+                raise KeyboardInterrupt
+        return time.monotonic()
+
+    ex = DynamixelExecutor(rig, port=emulator.port, clock=clock)
+    ex.open()
+    try:
+        with caplog.at_level(logging.ERROR), pytest.raises(KeyboardInterrupt):
+            ex.apply(Command(insert_m=1.0))
+        assert "safe stop: interrupted (Ctrl-C) during phase grow-high" in caplog.text
+        assert _safe(emulator)
+    finally:
+        ex.close()
+
+
+def test_watchdog_holds_when_commands_stop(emulator, protocol, caplog):
+    rig = _rig(protocol, watchdog_timeout=0.1)
+    rig = rig.replace(insert=rig.insert.replace(speed=0.1))        # slow: still moving when held
+    with DynamixelExecutor(rig, port=emulator.port) as ex:
+        with caplog.at_level(logging.WARNING):
+            ex.apply(Command(insert_m=1.0))
+            _wait_for(lambda: ex.state == "holding", "the watchdog")
+        assert "hold: watchdog: no command for 0.1 s" in caplog.text
+        state = emulator.state()["servos"][1]
+        # held: the goal was moved back to where the shaft was (not the commanded 5 deg)
+        assert state["goal_position"] < round(5 * 4096 / 360)
+        assert emulator.state()["pressure"]["vent"] == 0        # hold keeps the pressure
+        report = ex.apply(Command(tendon_m=1e-4))
+        assert report.notes[0].startswith("held: watchdog")
+        assert ex.state == "ready"
+
+
+def test_wrong_model_is_refused_at_open(emulator, protocol):
+    emulator.poke(2, "model_number", 1020)
+    with pytest.raises(Exception, match=r"tendon \(ID 2\): model number 1020"):
+        DynamixelExecutor(_rig(protocol), port=emulator.port).open()
+
+
+def test_rig_check_reads_everything(emulator, protocol):
+    check = check_rig(_rig(protocol), port=emulator.port)
+    assert check.ok
+    text = check.table()
+    assert str(servo_table(float(protocol)).model_number) in text and "kPa abs" in text
+
+
+_cmds = st.lists(st.builds(Command, insert_m=st.floats(-0.2, 0.2), tendon_m=st.floats(-0.02, 0.02),
+                           roll_rad=st.floats(-5, 5)), min_size=1, max_size=6)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(commands=_cmds)
+def test_limits_hold_on_the_bus_for_any_command_sequence(emulator, protocol, commands):
+    rig = _rig(protocol)
+    rig = rig.replace(duty_cycle=rig.duty_cycle.replace(t1=0.005, t2=0.005),
+                      insert=rig.insert.replace(max_angle=30 * DEG),
+                      tendon=rig.tendon.replace(max_angle=20 * DEG))
+    emulator.clear_history()
+    with DynamixelExecutor(rig, port=emulator.port) as ex:
+        for command in commands:
+            ex.apply(command)
+    ids = {rig.axis(a).id: rig.axis(a) for a in rig.enabled_axes()}
+    for e in _events(emulator.history(), "goal_position"):
+        ax = ids[e.device_id]
+        # half a tick: goals are angles rounded to ticks
+        assert ax.min_angle - math.pi / 4096 <= ax.from_ticks(e.value) <= ax.max_angle + math.pi / 4096
+    for e in _events(emulator.history(), "goal_pressure"):
+        assert e.value * 100 <= rig.duty_cycle.p_max_abs
+    # the next example starts where this one left the servos: within the limits, as on the rig
+
+
+def test_refuse_policy_moves_nothing(emulator, protocol):
+    rig = _rig(protocol, limit_policy="refuse")
+    with DynamixelExecutor(rig, port=emulator.port) as ex:
+        emulator.clear_history()
+        with pytest.raises(CommandRefused):
+            ex.apply(Command(tendon_m=1.0))
+        assert ex.state == "ready"
+    assert not [e for e in emulator.history() if e.register == "goal_position"]
