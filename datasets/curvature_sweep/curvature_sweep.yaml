@@ -102,6 +102,7 @@ source:
       feed_ratio: 0.5
       tail_mu: 0.2
       insertion_compliance: 0.3 mm/N
+      roller_grip: 10 N
       insert_backlash: 0.05 mm
       channel_backlash: 0.05 mm
     mount:

@@ -47,7 +47,7 @@ numerics:
   newton_tol_moment: 1.0e-10    # N m
   newton_tol_tension: 1.0e-8    # N
   max_rounds: 20
-drive:
-  insert_per_rad: 0.174532925199 mm/deg   # DriveParams default: 10 mm capstan
-  tendon_per_rad: 0.0523598775598 mm/deg  # DriveParams default: 3 mm spool
-  channel_per_rad: 0.174532925199 mm/deg  # DriveParams default: 10 mm capstan
+drive:                      # mammobot_oc.params.DriveParams, the rig config's values (hardware/rig.yaml)
+  insert_per_rad: 0.01 m/rad    # 10 mm capstan = 0.1745 mm/deg
+  tendon_per_rad: 0.003 m/rad   # 3 mm spool = 0.0524 mm/deg
+  channel_per_rad: 0.01 m/rad   # 10 mm capstan
