@@ -197,7 +197,7 @@ class TrackerConfig:
     marker_area_px: tuple[float, float] = (8.0, 2500.0)
     sheath_hue: tuple[int, int] = (95, 130)
     sheath_min_saturation: int = 70
-    sheath_min_value: int = 25
+    sheath_min_value: int = 12
     sheath_radius: float = 0.0025
     sheath_area_px: tuple[float, float] = (150.0, 400000.0)
     roi_px: int = 128

@@ -233,6 +233,14 @@ class SheathDetector(_Detector):
         lx1, ly1 = int(min(apex[0] + half, x1 - x0)), int(min(apex[1] + half, y1 - y0))
         filled = np.zeros((ly1 - ly0, lx1 - lx0), np.uint8)
         cv2.drawContours(filled, [cnt], -1, 255, -1, offset=(-lx0, -ly0))
+        # close the notch the dark catheter marker cuts where it leaves the sheath's cap (the
+        # kernel is a little wider than the catheter); a round cap is unchanged by closing
+        k = 2 * int(round(3.0 * self.scale)) + 1
+        filled = cv2.morphologyEx(filled, cv2.MORPH_CLOSE,
+                                  cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+        local, _ = cv2.findContours(filled, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if local:
+            pts = max(local, key=len)[:, 0, :].astype(float) + [lx0, ly0]
         dist = cv2.distanceTransform(filled, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         a = apex - [lx0, ly0]
         r_win = int(max(4, 0.5 * half))
@@ -259,10 +267,15 @@ class SheathDetector(_Detector):
         on_cap = (dist_c < 1.6 * radius) & (rel @ axis > 0.2 * radius)
         tip = guess
         if np.count_nonzero(on_cap) >= 6:
-            fitted = _fit_circle(pts[on_cap])
+            fitted = _fit_circle(pts[on_cap], trim_px=1.0)
             if fitted is not None and abs(fitted[1] - radius) < 0.5 * radius \
                     and np.hypot(*(fitted[0] - guess)) < 0.6 * radius:
                 tip = fitted[0]
+        if not full:
+            # the whole cap must lie inside the ROI, or the window clips it and the fit drifts
+            margin = min(tip[0], tip[1], (x1 - x0) - 1 - tip[0], (y1 - y0) - 1 - tip[1])
+            if margin < 2.2 * radius:
+                return _invalid("the sheath tip is near the ROI border", window, full)
         point = tip + [x0, y0]
         conf = float(min(1.0, areas[best] / (4.0 * amin))) if amin > 0 else 1.0
         if conf < cfg.min_confidence:
@@ -270,8 +283,22 @@ class SheathDetector(_Detector):
         return Detection(True, point, apex + [x0, y0], float(areas[best]), conf, "", window, full)
 
 
-def _fit_circle(points: np.ndarray):
-    """Algebraic (Kasa) circle fit: centre (2,) and radius, or ``None`` if degenerate."""
+def _fit_circle(points: np.ndarray, trim_px: float | None = None):
+    """Algebraic (Kasa) circle fit: centre (2,) and radius, or ``None`` if degenerate.
+
+    With ``trim_px``, refit once without the points farther than that from the first circle.
+    """
+    fit = _kasa(points)
+    if fit is None or trim_px is None:
+        return fit
+    centre, radius = fit
+    keep = np.abs(np.hypot(*(points - centre).T) - radius) <= trim_px
+    if np.count_nonzero(keep) < 6:
+        return fit
+    return _kasa(points[keep])
+
+
+def _kasa(points: np.ndarray):
     mean = points.mean(axis=0)
     p = points - mean
     A = np.column_stack([2.0 * p[:, 0], 2.0 * p[:, 1], np.ones(len(p))])

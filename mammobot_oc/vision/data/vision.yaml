@@ -46,7 +46,7 @@ tracker:
   marker_area_px: [8, 2500]
   sheath_hue: [95, 130]
   sheath_min_saturation: 70
-  sheath_min_value: 25
+  sheath_min_value: 12
   sheath_radius_mm: 2.5
   sheath_area_px: [150, 400000]
   roi_px: 128
