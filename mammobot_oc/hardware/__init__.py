@@ -23,7 +23,7 @@ Example against the emulator (no hardware)::
 Only :mod:`.dxl_bus` imports ``dynamixel_sdk``; register addresses live in :mod:`.control_table`.
 """
 
-from .config import (AXES, BusConfig, PressureConfig, RigConfig, SafetyConfig, ServoAxisConfig,
+from .config import (AXES, DEFAULT_RIG_FILE, BusConfig, PressureConfig, RigConfig, SafetyConfig, ServoAxisConfig,
                      load_rig_config)
 from .control_table import MX64_P1, MX64_P2, ControlTable, Register, decode_error
 from .duty_cycle import CyclePlan, Phase, net_insert_per_cycle_m, plan_cycle
@@ -32,7 +32,7 @@ from .emulator import EmulatorConfig, EmulatorProcess, Fault, WriteEvent, emulat
 from .errors import CommandRefused, CommError, DeviceError, ExecutorFaulted, HardwareError
 from .executor import ActuatorReport, AxisAngles, Command, Executor, PhaseRecord
 
-__all__ = ["AXES", "BusConfig", "PressureConfig", "RigConfig", "SafetyConfig", "ServoAxisConfig",
+__all__ = ["AXES", "DEFAULT_RIG_FILE", "BusConfig", "PressureConfig", "RigConfig", "SafetyConfig", "ServoAxisConfig",
            "load_rig_config", "MX64_P1", "MX64_P2", "ControlTable", "Register", "decode_error",
            "CyclePlan", "Phase", "net_insert_per_cycle_m", "plan_cycle", "DynamixelExecutor",
            "RigCheck", "check_rig", "EmulatorConfig", "EmulatorProcess", "Fault", "WriteEvent",

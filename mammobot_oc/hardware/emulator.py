@@ -53,7 +53,7 @@ from .protocol import (BROADCAST_ID, INST_ACTION, INST_BULK_READ, INST_PING, INS
                        PacketParser, encode_packet)
 
 __all__ = ["EmulatorConfig", "emulator_config_for", "Fault", "WriteEvent", "ServoDevice", "PressureDevice", "BusEmulator",
-           "EmulatorProcess", "main"]
+           "EmulatorProcess", "serve_child"]
 
 log = logging.getLogger(__name__)
 
@@ -660,8 +660,7 @@ def _shutdown(process, conn, lock) -> None:
 class EmulatorProcess:
     """The emulator in its own process, reachable at :attr:`port` (a pty path).
 
-    A context manager. The process is a child interpreter running :func:`main` with
-    ``--control-fd`` (a fresh interpreter, so callers need no ``__main__`` guard); it ignores Ctrl-C (so an
+    A context manager. The process is a child interpreter running :func:`serve_child` (a fresh interpreter, so callers need no ``__main__`` guard); it ignores Ctrl-C (so an
     interrupted host can still record its safe stop on the bus), exits when its control socket
     closes, and is stopped by a finaliser when this object is collected or the interpreter exits.
     """
@@ -681,7 +680,7 @@ class EmulatorProcess:
         ours, theirs = socket.socketpair()
         try:
             process = subprocess.Popen(
-                [sys.executable, "-c", "from mammobot_oc.hardware.emulator import main; main()",
+                [sys.executable, "-c", "from mammobot_oc.hardware.emulator import serve_child; serve_child()",
                  "--control-fd", str(theirs.fileno())], pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL)
         finally:
             theirs.close()
@@ -747,30 +746,12 @@ class EmulatorProcess:
         self.stop()
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run an emulator until interrupted, printing its port (or serve a controlling process)."""
-    parser = argparse.ArgumentParser(prog="mammobot-oc rig emulate",
-                                     description="Dynamixel bus emulator on a pty")
-    parser.add_argument("--protocol", type=float, choices=[1.0, 2.0], default=2.0)
-    parser.add_argument("--ids", type=int, nargs="+", default=[1, 2, 3, 4])
-    parser.add_argument("--pressure-id", type=int, default=20)
-    parser.add_argument("--baud", type=int, default=1_000_000)
-    parser.add_argument("--wire-time", action="store_true", help="charge real wire time at --baud")
-    parser.add_argument("--control-fd", type=int, help=argparse.SUPPRESS)
+def serve_child(argv: list[str] | None = None) -> int:
+    """Entry point of the emulator's process: ``--control-fd N`` is its socket to the parent."""
+    parser = argparse.ArgumentParser(description="Dynamixel bus emulator process (internal)")
+    parser.add_argument("--control-fd", type=int, required=True)
     args = parser.parse_args(argv)
-    if args.control_fd is not None:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        conn = Connection(args.control_fd)
-        _serve(conn.recv(), conn)
-        return 0
-    config = EmulatorConfig(protocol=args.protocol, servo_ids=tuple(args.ids),
-                            pressure_id=args.pressure_id, baud=args.baud, wire_time=args.wire_time)
-    with EmulatorProcess(config) as emu:
-        print(emu.port, flush=True)
-        try:
-            while emu.alive:
-                time.sleep(0.5)
-        except KeyboardInterrupt:
-            pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn = Connection(args.control_fd)
+    _serve(conn.recv(), conn)
     return 0
-

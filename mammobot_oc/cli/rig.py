@@ -1,0 +1,91 @@
+"""``mammobot-oc rig``: check the rig's bus, teleoperate it, or run the bus emulator.
+
+``rig check`` pings every device and prints model numbers, positions and pressure; ``rig teleop``
+reads keys (like the paper's RC-100B remote); ``--emulate`` starts the pty emulator matching the
+rig configuration instead of opening the real port; ``rig teleop --sim`` drives the twin.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import sys
+import time
+
+from ..hardware import (DEFAULT_RIG_FILE, DynamixelExecutor, EmulatorProcess, check_rig,
+                        emulator_config_for, load_rig_config)
+from ..hardware.teleop import read_keys, run_teleop
+
+
+def register(sub) -> None:
+    p = sub.add_parser("rig", help="check, teleoperate or emulate the Dynamixel rig",
+                       description="The Dynamixel rig through the OpenCM bridge (or its emulator).")
+    rig_sub = p.add_subparsers(dest="rig_command", metavar="ACTION", required=True)
+
+    def common(q):
+        q.add_argument("--config", default=str(DEFAULT_RIG_FILE),
+                       help=f"rig configuration YAML (default: {DEFAULT_RIG_FILE})")
+        q.add_argument("--port", help="serial port (overrides bus.port of the configuration)")
+        q.add_argument("--emulate", action="store_true",
+                       help="start the bus emulator matching the configuration and use it")
+        q.add_argument("-v", "--verbose", action="store_true", help="log every retry and setting")
+
+    c = rig_sub.add_parser("check", help="ping every device; print model numbers, positions, pressure")
+    common(c)
+    c.set_defaults(func=run_check)
+    t = rig_sub.add_parser("teleop", help="keyboard teleoperation (w/s insert/retract, a/d deflect, "
+                                          "q/e roll, space stop, x quit)")
+    common(t)
+    t.add_argument("--sim", action="store_true", help="drive the digital twin instead of servos")
+    t.set_defaults(func=run_teleop_cli)
+    e = rig_sub.add_parser("emulate", help="run the bus emulator for the configuration; print its port")
+    e.add_argument("--config", default=str(DEFAULT_RIG_FILE))
+    e.add_argument("--wire-time", action="store_true", help="charge real wire time at bus.baud")
+    e.set_defaults(func=run_emulate)
+
+
+def _logging(verbose: bool) -> None:
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, stream=sys.stderr,
+                        format="%(levelname)s %(name)s: %(message)s")
+
+
+@contextlib.contextmanager
+def _port(args, rig):
+    if args.emulate:
+        with EmulatorProcess(emulator_config_for(rig)) as emu:
+            print(f"emulator on {emu.port}", flush=True)
+            yield emu.port
+    else:
+        yield args.port or rig.bus.port
+
+
+def run_check(args) -> int:
+    _logging(args.verbose)
+    rig = load_rig_config(args.config)
+    with _port(args, rig) as port:
+        result = check_rig(rig, port=port)
+    print(result.table())
+    return 0 if result.ok else 1
+
+
+def run_teleop_cli(args) -> int:
+    _logging(args.verbose)
+    rig = load_rig_config(args.config)
+    if args.sim:
+        from ..hardware import SimExecutor
+        with SimExecutor(rig) as executor:
+            run_teleop(executor, read_keys(sys.stdin))
+        return 0
+    with _port(args, rig) as port, DynamixelExecutor(rig, port=port) as executor:
+        run_teleop(executor, read_keys(sys.stdin))
+    return 0
+
+
+def run_emulate(args) -> int:
+    rig = load_rig_config(args.config)
+    with EmulatorProcess(emulator_config_for(rig, wire_time=args.wire_time)) as emu:
+        print(emu.port, flush=True)
+        with contextlib.suppress(KeyboardInterrupt):
+            while emu.alive:
+                time.sleep(0.5)
+    return 0

@@ -1,0 +1,128 @@
+"""Keyboard teleoperation, like the paper's RC-100B remote: insert, retract, deflect, roll.
+
+One key is one command, hence one duty cycle::
+
+    w / Up      insert (one growth cycle)        s / Down    retract (one retraction cycle)
+    d / Right   deflect: pull the tendon         a / Left    deflect back: release the tendon
+    e           roll +                           q           roll -
+    space       stop: vent and torque off, then quit
+    x, Ctrl-C, Ctrl-D (end of input)             quit (the executor closes: vented, torque off)
+
+Keys come from any text stream: a terminal (read unbuffered, without echo) or a pipe, so the
+loop is tested by feeding keys, not interactively.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import math
+import os
+import sys
+from typing import Iterable, Iterator, TextIO
+
+from .errors import CommandRefused, HardwareError
+from .executor import ActuatorReport, Command
+
+__all__ = ["TeleopSteps", "command_for_key", "read_keys", "run_teleop", "KEY_HELP"]
+
+KEY_HELP = ("keys: w/Up insert, s/Down retract, d/Right pull tendon, a/Left release tendon, "
+            "e/q roll +/-, space stop (vent), x quit")
+
+_ARROWS = {"\x1b[A": "w", "\x1b[B": "s", "\x1b[C": "d", "\x1b[D": "a"}
+_QUIT = {"x", "X", "\x03", "\x04"}
+_STOP = " "
+
+
+@dataclasses.dataclass(frozen=True)
+class TeleopSteps:
+    """Size of one key press: insertion (m, per cycle), tendon pull (m), roll (rad)."""
+
+    insert_m: float = 1.0           # larger than a cycle's net step: one full duty cycle
+    tendon_m: float = 0.5e-3
+    roll_rad: float = math.radians(10.0)
+
+
+def command_for_key(key: str, steps: TeleopSteps = TeleopSteps()) -> Command | None:
+    """The command of one key (``None`` for keys without one)."""
+    key = _ARROWS.get(key, key).lower()
+    return {"w": Command(insert_m=steps.insert_m), "s": Command(insert_m=-steps.insert_m),
+            "d": Command(tendon_m=steps.tendon_m), "a": Command(tendon_m=-steps.tendon_m),
+            "e": Command(roll_rad=steps.roll_rad), "q": Command(roll_rad=-steps.roll_rad)}.get(key)
+
+
+def _chars(stream: TextIO) -> Iterator[str]:
+    fd = None
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        pass
+    if fd is not None and os.isatty(fd):
+        import termios
+        import tty
+        saved = termios.tcgetattr(fd)
+        try:
+            # one key at a time, no echo, Ctrl-C still interrupts; TCSANOW keeps keys typed early
+            tty.setcbreak(fd, termios.TCSANOW)
+            while True:
+                ch = os.read(fd, 1).decode(errors="replace")
+                if not ch:
+                    return
+                yield ch
+        finally:
+            termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+    else:
+        while True:
+            ch = stream.read(1)
+            if not ch:
+                return
+            yield ch
+
+
+def read_keys(stream: TextIO) -> Iterator[str]:
+    """Keys from ``stream``: single characters, arrow keys as their escape sequences."""
+    pending = ""
+    for ch in _chars(stream):
+        pending += ch
+        if pending == "\x1b" or pending == "\x1b[":
+            continue
+        yield pending
+        pending = ""
+
+
+def _describe(report: ActuatorReport) -> str:
+    text = (f"insert {report.insert_m * 1e3:7.2f} mm  tendon {report.tendon_m * 1e3:6.2f} mm  "
+            f"channel {report.channel_m * 1e3:7.2f} mm  roll {math.degrees(report.angles.roll):6.1f} deg  "
+            f"{report.pressure_abs / 1e3:6.1f} kPa abs")
+    for note in report.notes:
+        text += f"\n    {note}"
+    return text
+
+
+def run_teleop(executor, keys: Iterable[str], out: TextIO = sys.stdout,
+               steps: TeleopSteps = TeleopSteps()) -> int:
+    """Apply one command per key on an open ``executor`` until quit; return the number applied."""
+    applied = 0
+    print(KEY_HELP, file=out, flush=True)
+    with contextlib.suppress(KeyboardInterrupt):
+        for key in keys:
+            if key in _QUIT:
+                break
+            if key == _STOP:
+                executor.safe_stop("operator stop (space key)")
+                print("stopped: pressure vented, torque off", file=out, flush=True)
+                break
+            command = command_for_key(key, steps)
+            if command is None:
+                continue
+            try:
+                report = executor.apply(command)
+            except CommandRefused as exc:
+                print(f"{key!r}: {exc}", file=out, flush=True)
+                continue
+            except HardwareError as exc:
+                print(f"fault: {exc}", file=out, flush=True)
+                break
+            applied += 1
+            print(f"{key!r}: {_describe(report)}", file=out, flush=True)
+    return applied

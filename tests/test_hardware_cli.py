@@ -1,0 +1,139 @@
+"""``mammobot-oc rig check/teleop`` against the emulator, keys fed through a pipe and a pty; the SimExecutor."""
+
+import math
+import os
+import pty
+import select
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mammobot_oc.cli import main
+from mammobot_oc.hardware import Command, RigConfig, SimExecutor
+from mammobot_oc.hardware.teleop import command_for_key, read_keys
+
+DEG = math.pi / 180
+# Wall-clock bound for one CLI run (a few short cycles plus interpreter start-up); only to stop a hang.
+RUN_TIMEOUT_S = 120
+
+
+def _short_config(tmp_path, protocol=2):
+    rig = RigConfig()
+    rig = rig.replace(bus=rig.bus.replace(protocol=protocol),
+                      duty_cycle=rig.duty_cycle.replace(t1=0.05, t2=0.05),
+                      insert=rig.insert.replace(speed=0.0), channel=rig.channel.replace(speed=0.0),
+                      tendon=rig.tendon.replace(speed=0.0), roll=rig.roll.replace(speed=0.0))
+    path = tmp_path / "rig.yaml"
+    rig.to_yaml(path)
+    return path
+
+
+@pytest.mark.parametrize("protocol", [1, 2])
+def test_rig_check_against_the_emulator(tmp_path, capsys, protocol):
+    assert main(["rig", "check", "--emulate", "--config", str(_short_config(tmp_path, protocol))]) == 0
+    out = capsys.readouterr().out
+    model = "310" if protocol == 1 else "311"
+    assert out.count(f"  {model} yes") == 4 and "pressure   20  20562 yes  101.3 kPa abs" in out
+
+
+def test_rig_check_bad_config_is_one_line_error(tmp_path, capsys):
+    path = tmp_path / "rig.yaml"
+    path.write_text("bus:\n  speed: 3\n")
+    assert main(["rig", "check", "--config", str(path)]) == 1
+    assert "unknown key 'speed'" in capsys.readouterr().err
+
+
+def test_rig_check_missing_port_is_one_line_error(capsys):
+    assert main(["rig", "check", "--port", "/dev/does-not-exist"]) == 1
+    assert "cannot open Dynamixel port '/dev/does-not-exist'" in capsys.readouterr().err
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "mammobot_oc", *args]
+
+
+def test_teleop_keys_through_a_pipe(tmp_path):
+    config = _short_config(tmp_path)
+    keys = "ww\x1b[Cd" + "s" + "e" + "zx"          # arrows and letters; z has no command
+    run = subprocess.run(_cli("rig", "teleop", "--emulate", "--config", str(config)), input=keys,
+                         capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    assert run.returncode == 0, run.stderr
+    lines = [l for l in run.stdout.splitlines() if l.startswith("'")]
+    assert len(lines) == 6
+    # two growth cycles then one retraction: net insertion 5 deg x 0.1745 mm/deg x (2 - 1)
+    assert "insert    0.87 mm" in lines[4] and "tendon   1.00 mm" in lines[4]
+    assert "roll   10.0 deg" in lines[5]
+
+
+def test_teleop_keys_through_a_pty(tmp_path):
+    config = _short_config(tmp_path)
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(_cli("rig", "teleop", "--emulate", "--config", str(config)),
+                            stdin=slave, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    os.close(slave)
+    try:
+        out = ""
+        deadline = time.monotonic() + RUN_TIMEOUT_S
+        for key in ("w", " "):                      # insert once, then the stop key
+            while "keys:" not in out and time.monotonic() < deadline:
+                if select.select([proc.stdout], [], [], 0.5)[0]:
+                    out += proc.stdout.readline()
+            os.write(master, key.encode())
+            time.sleep(0.3)
+        stdout, stderr = proc.communicate(timeout=RUN_TIMEOUT_S)
+        out += stdout
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        os.close(master)
+    assert proc.returncode == 0, stderr
+    assert "'w': insert    0.87 mm" in out and "stopped: pressure vented, torque off" in out
+    assert "safe stop: operator stop (space key)" in stderr
+
+
+def test_key_parsing():
+    assert list(read_keys(_Stream("w\x1b[Ax"))) == ["w", "\x1b[A", "x"]
+    assert command_for_key("\x1b[B").insert_m < 0
+    assert command_for_key("a").tendon_m < 0
+    assert command_for_key("?") is None
+
+
+class _Stream:
+    def __init__(self, text):
+        self.text = text
+
+    def read(self, n):
+        out, self.text = self.text[:n], self.text[n:]
+        return out
+
+
+# ---------------------------------------------------------------------- the simulated executor
+def test_sim_executor_runs_the_duty_cycle_on_the_twin():
+    rig = RigConfig()
+    with SimExecutor(rig, step=0.05) as ex:
+        first = ex.apply(Command(insert_m=1.0, tendon_m=0.6e-3))
+        assert [p.name for p in first.phases] == ["grow-high", "grow-low"]
+        # simulated clock: each phase lasts exactly t1, t2 (steps of 0.05 s add up with float rounding)
+        np.testing.assert_allclose([p.t_end - p.t_start for p in first.phases], [1.0, 1.0], atol=1e-9)
+        for _ in range(3):
+            report = ex.apply(Command(insert_m=1.0))
+        # 20 rpm covers the 20 deg step in 0.17 s, so every goal is reached within a phase
+        np.testing.assert_allclose([report.angles.insert, report.angles.channel, report.angles.tendon],
+                                   [4 * 5 * DEG, 4 * 10 * DEG, 0.6e-3 / 0.003], rtol=1e-9)
+        state = ex.twin_state
+        assert state.catheter_length > 0 and state.sheath_length > 0
+        assert report.pressure_abs == 105e3
+    assert ex.state == "closed"
+
+
+def test_sim_executor_safe_stop_vents_the_twin():
+    with SimExecutor(RigConfig()) as ex:
+        ex.apply(Command(insert_m=1.0))
+        ex.safe_stop("test")
+        assert ex.read().vented and ex.read().pressure_abs == pytest.approx(101325.0)
+        with pytest.raises(Exception, match="stopped safely"):
+            ex.apply(Command(insert_m=1.0))
