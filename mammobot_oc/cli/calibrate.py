@@ -1,0 +1,147 @@
+"""``mammobot-oc calibrate``: stereo calibration from a folder, live cameras or the synthetic rig."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "calibrate", help="calibrate the stereo pair from checkerboard views",
+        description="Stereo calibration from checkerboard image pairs (per-camera, then joint "
+                    "refinement), with per-view reprojection errors and rejected views. Source: "
+                    "an image folder (left/ and right/, or left_<n>/right_<n> files), two live "
+                    "cameras, or the synthetic rig (default when no source is given).")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--folder", type=Path, help="folder of board image pairs")
+    src.add_argument("--camera", type=int, nargs=2, metavar=("LEFT", "RIGHT"),
+                     help="capture from two live cameras by device index")
+    src.add_argument("--synthetic", action="store_true",
+                     help="render board views with the synthetic rig (the default)")
+    p.add_argument("--board", default="10x7", help="squares across x down (default: 10x7, the "
+                                                   "paper's 100 x 70 mm board)")
+    p.add_argument("--square-mm", type=float, default=10.0, help="square side in mm (default 10)")
+    p.add_argument("--detector", choices=("classic", "sb"), default="classic",
+                   help="corner detector: classic + cornerSubPix, or findChessboardCornersSB")
+    p.add_argument("--views", type=int, default=18, help="views to capture or render (default 18)")
+    p.add_argument("--max-view-error-px", type=float, default=0.5,
+                   help="reject views above this error (and 3x the median); default 0.5 px")
+    p.add_argument("--free-k3", action="store_true", help="also estimate the k3 distortion term")
+    p.add_argument("--out", type=Path, default=Path("stereo_calibration.yaml"),
+                   help="YAML file to write (default: stereo_calibration.yaml)")
+    p.add_argument("--figure", type=Path, help="PNG of the per-view reprojection errors")
+    p.add_argument("--save-images", type=Path, help="also write the views used to this folder")
+    p.add_argument("--vision-config", type=Path, help="vision YAML (default: the shipped one)")
+    p.add_argument("--seed", type=int, default=0, help="synthetic rig seed (default 0)")
+    p.add_argument("--width", type=int, default=1280, help="live camera width (default 1280)")
+    p.add_argument("--height", type=int, default=720, help="live camera height (default 720)")
+    p.add_argument("--fps", type=float, default=120.0, help="live camera frame rate (default 120)")
+    p.add_argument("--accuracy", action="store_true",
+                   help="synthetic rig only: register and measure tip errors over the workspace")
+    p.add_argument("--accuracy-figure", type=Path, help="PNG of the workspace tip errors")
+    p.add_argument("--tracking-figure", type=Path, help="PNG of detections on a rendered pair")
+    p.set_defaults(func=run)
+
+
+def _board(args):
+    from ..vision import Checkerboard
+    try:
+        sx, sy = (int(v) for v in args.board.lower().split("x"))
+    except ValueError:
+        raise ValueError(f"--board {args.board!r}: expected squares as <across>x<down>, "
+                         "e.g. 10x7") from None
+    return Checkerboard(sx, sy, args.square_mm * 1e-3)
+
+
+def _progress(i: int, n: int) -> None:
+    print(f"\r  {i}/{n}", end="" if i < n else "\n", file=sys.stderr, flush=True)
+
+
+def run(args) -> int:
+    from ..vision import (CameraSource, StereoCalibrator, SyntheticStereoRig, load_vision_config,
+                          capture_calibration_pairs, load_calibration_pairs)
+    from ..vision.sources import ImageFolderSource, StereoFrame
+
+    board = _board(args)
+    if args.views < 3:
+        raise ValueError(f"--views must be at least 3, got {args.views}")
+    calibrator = StereoCalibrator(board, detector=args.detector, fix_k3=not args.free_k3,
+                                  max_view_error_px=args.max_view_error_px)
+    rig = None
+    if args.folder is not None:
+        pairs = load_calibration_pairs(args.folder)
+        print(f"{len(pairs)} image pairs in {args.folder}")
+    elif args.camera is not None:
+        source = CameraSource(args.camera[0], args.camera[1], width=args.width,
+                              height=args.height, fps=args.fps)
+        print(f"capturing {args.views} views from cameras {args.camera[0]} and "
+              f"{args.camera[1]}: move the board between views", file=sys.stderr)
+        with source:
+            pairs = capture_calibration_pairs(source, board, args.views, detector=args.detector,
+                                              progress=_progress)
+    else:
+        config = load_vision_config(args.vision_config)
+        rig = SyntheticStereoRig(config.rig, seed=args.seed)
+        print(f"rendering {args.views} board views with the synthetic rig (seed {args.seed})",
+              file=sys.stderr)
+        pairs = []
+        for i, pose in enumerate(rig.board_poses(board, args.views)):
+            frame = rig.render_board(board, pose)
+            pairs.append((f"view{i:02d}", frame.left, frame.right))
+            _progress(i + 1, args.views)
+    for i, (name, left, right) in enumerate(pairs):
+        calibrator.add_pair(name, left, right)
+    result = calibrator.calibrate()
+    print(result.summary())
+    path = result.calibration.save(args.out)
+    print(f"calibration written to {path}")
+    if args.save_images is not None:
+        frames = [StereoFrame(float(i), l, r, i) for i, (_, l, r) in enumerate(pairs)
+                  if l is not None and r is not None]
+        ImageFolderSource.write(args.save_images, frames)
+        print(f"views written to {args.save_images}/left, /right")
+    if args.figure is not None:
+        from ..vision.figures import plot_calibration
+        print(f"figure: {plot_calibration(result, args.figure)}")
+    if rig is not None:
+        _synthetic_report(args, rig, result.calibration, config)
+    elif args.accuracy or args.accuracy_figure or args.tracking_figure:
+        raise ValueError("--accuracy, --accuracy-figure and --tracking-figure need the "
+                         "synthetic rig (its true tips are the reference)")
+    return 0
+
+
+def _synthetic_report(args, rig, calibration, config) -> None:
+    true = rig.true_calibration()
+    print("against the synthetic rig's truth:")
+    print(f"  baseline {calibration.baseline_m * 1e3:.3f} mm vs {true.baseline_m * 1e3:.3f} mm "
+          f"({(calibration.baseline_m / true.baseline_m - 1) * 100:+.4f} %)")
+    for side in ("left", "right"):
+        est, ref = getattr(calibration, side).K, getattr(true, side).K
+        rel = (np.array([est[0, 0], est[1, 1]]) / [ref[0, 0], ref[1, 1]] - 1) * 100
+        print(f"  {side} focal fx, fy: {est[0, 0]:.2f}, {est[1, 1]:.2f} px vs {ref[0, 0]:.2f}, "
+              f"{ref[1, 1]:.2f} px ({rel[0]:+.4f} %, {rel[1]:+.4f} %)")
+    if args.tracking_figure is not None:
+        from ..vision import StereoTracker
+        from ..vision.figures import plot_tracking
+        from ..vision.study import workspace_shapes
+        shape = workspace_shapes(1, args.seed)[0]
+        tracker = StereoTracker(calibration, rig.true_registration(), config.tracker)
+        frame = rig.render(shape)
+        result = tracker.track_full(frame)
+        inv = rig.true_registration().inverse()
+        truth = true.project(inv.apply(np.vstack([shape.catheter_tip, shape.sheath_tip])))
+        print(f"tracking figure: {plot_tracking(frame, result, args.tracking_figure, truth)}")
+    if args.accuracy or args.accuracy_figure is not None:
+        from ..vision.study import synthetic_accuracy
+        print("accuracy over the workspace (register from 15 tracked tips, test 40 others):",
+              file=sys.stderr)
+        study = synthetic_accuracy(rig, calibration, config.tracker, seed=args.seed,
+                                   progress=_progress)
+        print(study.summary())
+        if args.accuracy_figure is not None:
+            from ..vision.figures import plot_accuracy
+            print(f"accuracy figure: {plot_accuracy(study, args.accuracy_figure)}")
