@@ -216,8 +216,8 @@ def test_check6_casadi_shooting_agrees_with_scipy_solve_ivp(base, mu):
     for L, disp, P, l_s in ((0.03, 2e-3, 4e3, 0.03), (0.07, 3e-3, 20e3, 0.075),
                             (0.1, 5e-3, 34e3, 0.095)):
         twin.reset()
-        p = twin._rod_vector(L, min(l_s, L), max(l_s - L, 0.0), disp, P, g_local)
-        ours = twin._solve_rod(p, L)
+        p = twin.rod_vector(L, min(l_s, L), max(l_s - L, 0.0), disp, P, g_local)
+        ours = twin.solve_rod(p, L)
         ref = solve_reference(p, z0=(0.0, 10.0))
         assert ref.success
         # frictionless: both integrate the same ODE, RK4(16 steps) vs DOP853(1e-10): the

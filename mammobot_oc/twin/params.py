@@ -186,7 +186,7 @@ class NumericsParams(ParamSet):
                                      bounds=(0.0, 1.0), open_lower=True, source="solver choice")
     newton_tol_tension: float = param(1e-8, "1", "residual tolerance of the tendon law (N)",
                                       bounds=(0.0, 1.0), open_lower=True, source="solver choice")
-    max_rounds: int = param(20, "1", "maximum Newton rounds (two iterations each) per step",
+    max_rounds: int = param(20, "1", "maximum Newton rounds (three iterations each) per step",
                             bounds=(1, 1000), source="solver choice")
 
 

@@ -171,7 +171,13 @@ class Twin:
         return self._state
 
     # ------------------------------------------------------------------ internals
-    def _rod_vector(self, L, l_sheath, overhang, delta, pressure, g_local) -> np.ndarray:
+    def rod_vector(self, L, l_sheath, overhang, delta, pressure, g_local) -> np.ndarray:
+        """The rod's input vector (ordered as ``ROD_INPUTS``) for a configuration (SI).
+
+        ``L`` catheter length, ``l_sheath`` sheath-covered length, ``overhang`` sheath-only length
+        beyond the tip, ``delta`` tendon travel at the drive, ``pressure`` gauge, ``g_local`` the
+        gravity direction in the bending plane's frame.
+        """
         c, t, s = self.params.catheter, self.params.tendon, self.params.sheath
         values = {
             "L": L, "l_sheath": l_sheath, "notch_length": c.notch_length,
@@ -186,7 +192,12 @@ class Twin:
         }
         return np.array([values[name] for name in ROD_INPUTS], dtype=float)
 
-    def _solve_rod(self, p: np.ndarray, L: float) -> RodSolution:
+    def solve_rod(self, p: np.ndarray, L: float) -> RodSolution:
+        """Quasi-static planar solve for the input vector ``p``, warm-started from the last solve.
+
+        Uses and updates nothing but the warm start read here; :meth:`step` and :meth:`pose` store
+        the result (warm start and friction memory) afterwards.
+        """
         num = self.params.numerics
         funcs = rod_functions(num.steps_per_segment)
         s_new = np.asarray(funcs["grid"](p)).ravel()
@@ -220,8 +231,8 @@ class Twin:
         R = base_rotation(mount.base_tilt, mount.base_tilt_azimuth, mount.base_roll + self._roll)
         g = mount.gravity
         g_local = R.T @ g
-        p = self._rod_vector(L, min(max(l_s, 0.0), L), overhang, self._tendon_out, pressure, g_local)
-        sol = self._solve_rod(p, L)
+        p = self.rod_vector(L, min(max(l_s, 0.0), L), overhang, self._tendon_out, pressure, g_local)
+        sol = self.solve_rod(p, L)
         self._z = np.array([sol.base_moment, sol.tension])
         self._tip_angle = float(sol.theta[-1])
         self._memory_dist, self._memory_T = L - sol.s, sol.T

@@ -74,7 +74,7 @@ def _softplus(x):
     return ca.fmax(x, 0.0) + ca.log1p(ca.exp(-ca.fabs(x)))
 
 
-def build_planar_rod(n_steps: int, iterations: int = 2) -> dict[str, ca.Function]:
+def build_planar_rod(n_steps: int, iterations: int = 3) -> dict[str, ca.Function]:
     """The rod's Functions for ``n_steps`` RK4 steps per segment (``3 n_steps + 1`` nodes).
 
     Returns a dict with
