@@ -11,6 +11,8 @@ and to the same optimum, it times
   Jacobian on the *same* CasADi residual Function (only the Jacobian differs),
 - baseline B: the same scipy call on residuals written with the numeric layer
   (``Model.curvature``), as a user would write them without the residual Functions,
+- baseline C: as A, but with the residual Function compiled to C like ours (so that only the
+  Jacobian and the solver differ, not the evaluation engine),
 
 checks that the optima agree to 1e-6 relative and prints median/p95 times and the ratios. It also
 times the full default fit of all models (``fit_model`` with multi-start, without the k-fold
@@ -26,6 +28,7 @@ import sys
 import time
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 from scipy.optimize import least_squares
 
@@ -33,6 +36,7 @@ from mammobot_oc.identification import (FitOptions, fit_model, least_squares_pro
                                         load_curvature_dataset, run_table2, StudyConfig)
 from mammobot_oc.identification.fitter import (_bounds_and_reference, _data_matrix,
                                                _levenberg_marquardt, _registered_model)
+from mammobot_oc.identification.compiled import compile_function, compiler
 from mammobot_oc.identification.study import default_dataset_path
 
 JOBS = (("K1", None), ("K2", None), ("K2+r_o", ("r_o",)), ("M1", None), ("M2", None),
@@ -63,17 +67,20 @@ def main(argv=None) -> int:
     ds = load_curvature_dataset(path)
     options = FitOptions(cv_folds=0)
     print(f"dataset {path} ({len(ds)} points); {args.repeats} repeats; times in ms")
+    print(f"compiled C for ours: {compiler() is not None}")
     print(f"{'model':<8} {'ours med':>9} {'p95':>7} {'A med':>8} {'p95':>7} {'B med':>8} "
-          f"{'A/ours':>7} {'B/ours':>7} {'max rel diff':>12}  evals ours/A")
-    ratios, worst = [], 0.0
+          f"{'C med':>8} {'A/ours':>7} {'B/ours':>7} {'C/ours':>7} {'max rel diff':>12}  "
+          f"evals ours/A")
+    ratios, ratios_c, worst = [], [], 0.0
     for label, free in JOBS:
         name = label.split("+")[0]
         model = _registered_model(name, ds.robot, free)
         if not model.free:
             continue
         problem = least_squares_problem(model, len(ds), options.residual)
-        data = _data_matrix(problem, ds)
-        w = np.ones((1, len(ds)))
+        data = ca.DM(_data_matrix(problem, ds))   # converted once, for ours and for A alike
+        w = ca.DM.ones(1, len(ds))
+        fast_residual = compile_function(problem.residual_mx)
         p_ref, lo, hi, slo, shi = _bounds_and_reference(model, options)
         # the same start for all three: the best screened multi-start candidate
         rng = np.random.default_rng(options.seed)
@@ -87,6 +94,9 @@ def main(argv=None) -> int:
         def residual_a(z):
             return np.asarray(problem.residual_only(z, p_ref, data, w)).ravel()
 
+        def residual_c(z):
+            return np.asarray(fast_residual(z, p_ref, data, w)).ravel()
+
         l, l_t0, P, kappa = ds.l, ds.l_t0, ds.P, ds.kappa
         delta_s = ds.delta_s if model.has_delta_s else 0.0
 
@@ -96,20 +106,26 @@ def main(argv=None) -> int:
         tol = dict(xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
         sol_a, t_a = _times(lambda: least_squares(residual_a, z0, jac="2-point", bounds=(lo, hi),
                                                   **tol), args.repeats)
+        sol_c, t_c = _times(lambda: least_squares(residual_c, z0, jac="2-point", bounds=(lo, hi),
+                                                  **tol), args.repeats)
         sol_b, t_b = _times(lambda: least_squares(residual_b, z0, jac="2-point", bounds=(lo, hi),
                                                   **tol), max(3, args.repeats // 5))
-        p_ours, p_a, p_b = (p_ref * np.exp(v) for v in (ours.z, sol_a.x, sol_b.x))
-        diff = float(max(np.max(np.abs(p_a / p_ours - 1)), np.max(np.abs(p_b / p_ours - 1))))
+        p_ours = p_ref * np.exp(ours.z)
+        diff = max(float(np.max(np.abs(p_ref * np.exp(sol.x) / p_ours - 1)))
+                   for sol in (sol_a, sol_b, sol_c))
         worst = max(worst, diff)
-        (mo, po), (ma, pa), (mb, _) = _fmt(t_ours), _fmt(t_a), _fmt(t_b)
+        (mo, po), (ma, pa), (mb, _), (mc, _) = _fmt(t_ours), _fmt(t_a), _fmt(t_b), _fmt(t_c)
         ratios.append(ma / mo)
+        ratios_c.append(mc / mo)
         print(f"{label:<8} {mo * 1e3:9.2f} {po * 1e3:7.2f} {ma * 1e3:8.2f} {pa * 1e3:7.2f} "
-              f"{mb * 1e3:8.2f} {ma / mo:7.1f} {mb / mo:7.1f} {diff:12.2e}  "
-              f"{ours.evaluations}/{sol_a.nfev}")
+              f"{mb * 1e3:8.2f} {mc * 1e3:8.2f} {ma / mo:7.1f} {mb / mo:7.1f} {mc / mo:7.1f} "
+              f"{diff:12.2e}  {ours.evaluations}/{sol_a.nfev}")
     print(f"same optimum: max relative parameter difference {worst:.2e} "
           f"({'within' if worst <= 1e-6 else 'OUTSIDE'} 1e-6)")
-    print(f"speed-up over baseline A (same residual Function, FD Jacobian): min "
+    print(f"speed-up over baseline A (same residual Function, interpreted, FD Jacobian): min "
           f"{min(ratios):.1f}x, median {statistics.median(ratios):.1f}x (target >= 10x)")
+    print(f"speed-up over baseline C (same residual Function compiled like ours, FD Jacobian): "
+          f"min {min(ratios_c):.1f}x, median {statistics.median(ratios_c):.1f}x")
 
     def all_fits():
         return [fit_model(label.split("+")[0], ds, options, free=free, label=label)

@@ -194,3 +194,15 @@ def test_m3_needs_delta_s(tmp_path):
     ds2 = save_curvature_dataset(frame, tmp_path / "nodelta.csv", robot=ROBOT)
     with pytest.raises(ValueError, match=r"nodelta\.csv: model M3 needs the column 'delta_s_mm'"):
         fit_model("M3", ds2)
+
+
+def test_compiled_and_interpreted_functions_agree(tmp_path):
+    ds = make_dataset(tmp_path, "M3", [3e-4, 4e10], noise=0.3, seed=5)
+    problem = least_squares_problem(get_model("M3", ds.robot), len(ds), "curvature", True)
+    fast = fit_model("M3", ds, FitOptions(cv_folds=0, compile=True))
+    slow = fit_model("M3", ds, FitOptions(cv_folds=0, compile=False))
+    # the same expression graph evaluated by generated C or by CasADi's virtual machine: only the
+    # rounding differs (about 1e-16), amplified by M3's conditioning (EI_c-E_t correlation 0.9999,
+    # condition number about 1e8), so the optima agree to about 1e-8: 1e-7 leaves a margin
+    np.testing.assert_allclose(fast.values, slow.values, rtol=1e-7)
+    assert problem.compiled in (True, False)   # False only on a machine without a C compiler

@@ -34,6 +34,7 @@ from scipy import stats
 from ..models import Model, get_model
 from ..models.geometry import cc_tip_function
 from ..params import RobotParams
+from .compiled import compile_function
 from .datasets import CurvatureDataset, DatasetError
 from .results import FitResult, SolverStats
 
@@ -77,6 +78,9 @@ class FitOptions:
         Level of the intervals.
     seed : int
         Seed of the multi-start candidates and of the fold assignment.
+    compile : bool
+        Compile the hot Function to C with the system compiler (cached on disk); falls back to
+        the interpreted Function without a compiler. Same numbers either way.
     bounds : dict
         Per-parameter (low, high) in SI, over :data:`DEFAULT_BOUNDS`.
     start : dict
@@ -93,6 +97,7 @@ class FitOptions:
     cv_folds: int = 5
     confidence: float = 0.95
     seed: int = 0
+    compile: bool = True
     bounds: dict = dataclasses.field(default_factory=dict)
     start: dict = dataclasses.field(default_factory=dict)
 
@@ -138,9 +143,11 @@ class LeastSquaresProblem:
     ``evaluate(z, p_ref, data, w) -> (r, J, cost, g, H, kappa)``, ``normal -> (cost, g, H)``,
     ``cost`` and ``residual_only -> r``;
     ``data`` rows are :attr:`rows` (SI), ``w`` the per-row weights (1 train, 0 held out).
+    With ``compile`` (and a C compiler) ``normal`` is compiled C (:mod:`.compiled`), the others
+    interpreted scalar graphs; :attr:`compiled` says which.
     """
 
-    def __init__(self, model: Model, n: int, residual: str = "curvature"):
+    def __init__(self, model: Model, n: int, residual: str = "curvature", compile: bool = True):
         if residual not in _RESIDUALS:
             raise ValueError(f"residual must be one of {_RESIDUALS}, got {residual!r}")
         self.model, self.n, self.residual = model, n, residual
@@ -172,11 +179,19 @@ class LeastSquaresProblem:
         self.residual_only = ca.Function(f"{model.name}_lsq_residual", [z, p_ref, data, w], [r],
                                          names_in, ["r"])
         # the terms one Levenberg-Marquardt iteration needs, and nothing else
-        self.normal = ca.Function(f"{model.name}_lsq_normal", [z, p_ref, data, w],
-                                  [cost, J.T @ r, J.T @ J], names_in, ["cost", "g", "H"])
+        self.normal_mx = ca.Function(f"{model.name}_lsq_normal_{residual}_{n}",
+                                     [z, p_ref, data, w], [cost, J.T @ r, J.T @ J], names_in,
+                                     ["cost", "g", "H"])
+        self.residual_mx = self.residual_only
         # expanded to scalar graphs: about twice as fast to evaluate as the MX graphs of map
         self.evaluate, self.cost, self.normal, self.residual_only = (
-            f.expand() for f in (self.evaluate, self.cost, self.normal, self.residual_only))
+            f.expand() for f in (self.evaluate, self.cost, self.normal_mx, self.residual_only))
+        # compiled to C (cached on disk), the hot Function is about 4x faster again
+        self.compiled = False
+        if compile:
+            fast = compile_function(self.normal_mx)
+            if fast is not None:
+                self.normal, self.compiled = fast, True
         self._z, self._p_ref, self._data, self._w, self._cost_expr = z, p_ref, data, w, cost
         self._cost_batches: dict[int, ca.Function] = {}
         self._ipopt = None
@@ -199,12 +214,13 @@ class LeastSquaresProblem:
         return self._ipopt
 
 
-def least_squares_problem(model: Model, n: int, residual: str = "curvature") -> LeastSquaresProblem:
+def least_squares_problem(model: Model, n: int, residual: str = "curvature",
+                          compile: bool = True) -> LeastSquaresProblem:
     """The :class:`LeastSquaresProblem` of ``model`` for ``n`` data rows, built once and cached."""
     cache = _PROBLEMS.setdefault(model, {})
-    key = (n, residual)
+    key = (n, residual, compile)
     if key not in cache:
-        cache[key] = LeastSquaresProblem(model, n, residual)
+        cache[key] = LeastSquaresProblem(model, n, residual, compile)
     return cache[key]
 
 
@@ -458,7 +474,7 @@ def fit_model(model: Model | str, dataset: CurvatureDataset, options: FitOptions
     model = _resolve_model(model, dataset, free)
     label = label or model.name
     n = len(dataset)
-    problem = least_squares_problem(model, n, options.residual)
+    problem = least_squares_problem(model, n, options.residual, options.compile)
     # converted to casadi.DM once: numpy -> DM conversion of the data on every call costs more
     # than evaluating the residuals (measured: 0.54 ms vs 0.29 ms per call at 1134 rows)
     data = ca.DM(_data_matrix(problem, dataset))
