@@ -216,3 +216,18 @@ def test_sampler_draws_inside_the_ranges_deterministically(params):
     twin = Twin(a)                                        # a drawn set is usable
     twin.reset()
     assert twin.pose(0.06, 3e-3, 20e3).tendon_tension > 0.0
+
+
+def test_step_after_pose_holding_the_matching_angles_changes_nothing(params):
+    twin = Twin(params)
+    twin.reset()
+    a = twin.pose(0.06, 2e-3, 20e3)
+    drive = params.drive
+    b = twin.step(ActuatorPositions(0.06 / drive.insert_per_rad, 2e-3 / drive.tendon_per_rad,
+                                    0.06 / params.axial.feed_ratio / drive.channel_per_rad),
+                  20e3, 0.5)
+    # the drives stand where pose() left them: same lengths, same tendon travel, same shape
+    # (the friction memory is already settled, so the solve lands on the same state)
+    np.testing.assert_allclose(b.catheter_length, a.catheter_length, rtol=1e-12)
+    np.testing.assert_allclose(b.sheath_length, a.sheath_length, rtol=1e-12)
+    np.testing.assert_allclose(b.catheter_tip, a.catheter_tip, atol=1e-12)

@@ -50,8 +50,14 @@ def fit_models(ds, names=("K1", "K2", "M1", "M2", "M3")):
 
 def cc_shape_error(lengths_mm=(20, 30, 40, 50, 60, 70, 80, 90, 100), disp_mm=(1, 2, 3, 4, 5),
                    pressures=(3675.0, 33675.0)):
-    """Tip error of the best-fit CC arc of the twin's centreline, % of length, per length."""
-    twin = Twin(load_twin_params())
+    """Tip error of the best-fit CC arc of the twin's centreline, % of length: (mean, max) per length.
+
+    The arc is fitted to the whole centreline (``TwinState.curvature_fit``) in the bending plane;
+    the twin is posed through loading from a relaxed tendon, base misalignment removed so that the
+    figure measures the shape alone.
+    """
+    params = load_twin_params().with_values({"mount.base_tilt": 0.0, "mount.base_roll": 0.0})
+    twin = Twin(params)
     table = {}
     for L_mm in lengths_mm:
         errs = []
@@ -59,19 +65,11 @@ def cc_shape_error(lengths_mm=(20, 30, 40, 50, 60, 70, 80, 90, 100), disp_mm=(1,
             twin.reset()
             for d in np.arange(0.0, max(disp_mm) + 1e-9, 0.5):
                 st = twin.pose(L_mm * 1e-3, d * 1e-3, P)
-                if any(abs(d - x) < 1e-9 for x in disp_mm):
-                    sol_s = np.linspace(0, st.catheter_length, 2)
-                    # planar centreline in the bending plane: undo the base rotation
-                    from mammobot_oc.twin.kinematics import base_rotation
-                    m = twin.params.mount
-                    R = base_rotation(m.base_tilt, m.base_tilt_azimuth, m.base_roll)
-                    local = st.catheter_centreline @ R
-                    s = np.concatenate([[0], np.cumsum(np.linalg.norm(np.diff(local[:, :2], axis=0),
-                                                                      axis=1))])
-                    cx, cy = cc_points(s[-1:], st.curvature_fit)
-                    errs.append(float(np.hypot(local[-1, 0] - cx[0], local[-1, 1] - cy[0]))
+                if min(abs(d - x) for x in disp_mm) < 1e-9:
+                    cx, cy = cc_points(st.catheter_arclength[-1:], st.curvature_fit)
+                    tip = st.catheter_tip
+                    errs.append(float(np.hypot(tip[0] - cx[0], tip[1] - cy[0]))
                                 / st.catheter_length * 100.0)
-                    del sol_s
         table[L_mm] = (float(np.mean(errs)), float(np.max(errs)))
     return table
 

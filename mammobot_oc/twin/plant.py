@@ -153,8 +153,10 @@ class Twin:
              sheath_length: float | None = None, roll: float = 0.0) -> TwinState:
         """Set the configuration directly (m, m, Pa): no drives, no growth; friction memory kept.
 
-        For static studies (the curvature sweep, tests): ``tendon_displacement`` is the travel at
-        the drive after backlash, ``sheath_length`` defaults to ``length`` (aligned).
+        For static studies (tests, figures): ``tendon_displacement`` is the travel at the drive
+        after backlash, ``sheath_length`` defaults to ``length`` (aligned). The drive outputs are
+        set to match (insertion = length, feed = sheath length / feed ratio), so :meth:`step` can
+        continue from here.
         """
         if self._state is None:
             self.reset()
@@ -163,8 +165,11 @@ class Twin:
             if not math.isfinite(float(value)):
                 raise ValueError(f"pose: {name} must be finite, got {value!r}")
         self._catheter_length = float(length)
-        self._insert_passed = float(length)
         self._sheath_length = float(length if sheath_length is None else sheath_length)
+        # the drives are left where they would stand for this configuration, so that a step()
+        # holding the matching angles changes nothing
+        self._insert_out = self._insert_passed = float(length)
+        self._channel_out = self._sheath_length / self.params.axial.feed_ratio
         self._tendon_out = float(tendon_displacement)
         self._roll = float(roll)
         self._state = self._assemble(pressure=float(pressure), stalled=False)
