@@ -2,8 +2,8 @@
 
 Top row: one panel per everted length (up to four, chosen across the range), curvature against
 tendon displacement; data as markers (one marker per pressure level), each fitted model as a line
-at each pressure level. Bottom row: residuals (model - data) against tendon displacement and their
-distribution per model. Matplotlib with the Agg backend; values at the edge in mm, kPa and 1/m.
+at each pressure level. Bottom row: residuals (model - data) against tendon displacement, their
+distribution per model, and their mean per everted length. Matplotlib with the Agg backend; values at the edge in mm, kPa and 1/m.
 """
 
 from __future__ import annotations
@@ -98,7 +98,19 @@ def plot_fig5(dataset: CurvatureDataset, results, path: str | Path) -> Path:
     ax.set_ylabel("residual [1/m]")
     ax.set_title("MAE [1/m]: " + ", ".join(f"{r.label} {r.mae:.2f}" for r in results), fontsize=7)
     ax.grid(alpha=0.3)
-    for col in range(2, axes.shape[1]):
+    if axes.shape[1] > 2:
+        # mean residual per everted length: a model with the wrong length scaling shows a trend
+        ax = axes[1, 2]
+        levels = np.unique(np.round(length_mm, 6))
+        for j, r in enumerate(results):
+            means = [np.mean(r.residuals[np.round(length_mm, 6) == L]) for L in levels]
+            ax.plot(levels, means, "o-", ms=3, color=colours[j % len(colours)], label=r.label)
+        ax.set_yscale("symlog", linthresh=1.0)
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_xlabel("everted length [mm]")
+        ax.set_ylabel("mean residual [1/m]")
+        ax.grid(alpha=0.3)
+    for col in range(3, axes.shape[1]):
         axes[1, col].axis("off")
     fig.suptitle(f"Fig. 5 reproduced on {dataset.name}: models (lines, one style per pressure) "
                  f"against data (markers)", fontsize=10)

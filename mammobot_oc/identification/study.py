@@ -116,7 +116,9 @@ class Table2Study:
         frame = results_frame(self.results)
         frame.insert(frame.columns.get_loc("cv_mae_per_m") + 1, "paper_mae_per_m",
                      [PAPER_TABLE_II_MAE_PER_M.get(r.label, math.nan) for r in self.results])
-        return frame
+        # errors first, then the parameters (with units in their names), then the solver
+        tail = ["identifiable", "solver_iterations", "solver_starts", "solver_time_s"]
+        return frame[[c for c in frame.columns if c not in tail] + tail]
 
     def table1_comparison(self) -> pd.DataFrame:
         """Table I's identified values beside those the fits found (SI)."""
