@@ -556,9 +556,9 @@ def emulator_config_for(rig, *, wire_time: bool = False) -> EmulatorConfig:
 
 
 # ---------------------------------------------------------------------- the process
-#: below this lead time a due reply is awaited by spinning: select/sleep overshoot by ~0.1 ms,
+#: below this lead time a due reply is awaited by spinning: select overshoots by ~0.05-0.1 ms,
 #: too coarse at 1 Mbps (a 4-servo state read is about 0.6 ms on the wire)
-_SPIN_S = 0.002
+_SPIN_S = 0.0005
 
 
 def _serve(config: EmulatorConfig, conn) -> None:
