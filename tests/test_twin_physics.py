@@ -255,3 +255,30 @@ def test_superelastic_plateau_softens_the_tendon(base):
     # fraction of its elastic rate (plateau EA / EA = 5 %, diluted by the bending compliance)
     assert tensions[0] < base.tendon.plateau_force < tensions[-1]
     assert slopes[1] < 0.3 * slopes[0], slopes
+
+
+def test_check6_shooting_agrees_with_the_energy_minimum(base):
+    # a variational formulation (finite elements, trust-region minimum of the potential energy)
+    # against the shooting of the balance equations: frictionless, linear tendon, weight in-plane
+    from mammobot_oc.twin.energy import solve_energy
+    params = base.with_values({"mount.gravity_x": -1.0, "mount.gravity_z": 0.0, "tendon.mu": 0.0,
+                               "tendon.plateau_force": 1000.0})
+    twin = Twin(params)
+    twin.reset()
+    m = params.mount
+    g_local = base_rotation(m.base_tilt, m.base_tilt_azimuth, m.base_roll).T @ m.gravity
+    for L, disp, P, l_s in ((0.03, 2e-3, 4e3, 0.03), (0.1, 5e-3, 34e3, 0.1)):
+        p = twin.rod_vector(L, l_s, 0.0, disp, P, g_local)
+        ours = twin.solve_rod(p, L)
+        coarse, fine = solve_energy(p, 40), solve_energy(p, 80)
+        shoot = np.array([ours.x[-1], ours.y[-1]])
+        e_coarse, e_fine = coarse.tip - shoot, fine.tip - shoot
+        # the elements are second order: halving h quarters the difference (3.5-4.5 allows for
+        # the shooting's own 1e-9 m error and the optimiser's tolerance) ...
+        ratio = np.linalg.norm(e_coarse) / np.linalg.norm(e_fine)
+        assert 3.5 < ratio < 4.5, ratio
+        # ... so Richardson's extrapolation removes it: what is left is 1e-9-level
+        extrapolated = fine.tip + (fine.tip - coarse.tip) / 3.0
+        np.testing.assert_allclose(extrapolated, shoot, atol=2e-8)
+        np.testing.assert_allclose(fine.tension + (fine.tension - coarse.tension) / 3.0,
+                                   ours.tension, rtol=1e-7)

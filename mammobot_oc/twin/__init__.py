@@ -13,7 +13,8 @@ pressure stiffening, the sheath overhang, weight, base misalignment, growth and 
     state = twin.step(ActuatorPositions(insert=0.2, tendon=0.1, channel=0.1), pressure=30e3, dt=0.05)
     state.catheter_tip, state.sheath_tip, state.tendon_tension, state.slack
 
-Layers: ``params`` (TwinParams, YAML, sampler) -> ``rod`` (CasADi planar statics) -> ``sheath``,
+Layers: ``params`` (TwinParams, YAML, sampler) -> ``rod`` (CasADi planar statics; cross-checked by
+``reference`` (scipy solve_ivp + root) and ``energy`` (minimum potential energy)) -> ``sheath``,
 ``axial``, ``kinematics`` -> ``plant`` (the stepping API, :class:`Twin`).
 """
 
