@@ -74,6 +74,32 @@ def cc_shape_error(lengths_mm=(20, 30, 40, 50, 60, 70, 80, 90, 100), disp_mm=(1,
     return table
 
 
+def twin_effects():
+    """Hysteresis (deg), pressure reduction of bending (%) and tendon-stretch share (%) per length."""
+    params = load_twin_params()
+    rows = {}
+    for L in (0.03, 0.06, 0.1):
+        twin = Twin(params)
+        twin.reset()
+        up = np.linspace(0.0, 5e-3, 21)
+        a_up = np.array([twin.pose(L, d, 20e3).tip_angle for d in up])
+        a_down = np.array([twin.pose(L, d, 20e3).tip_angle for d in up[::-1]])[::-1]
+        kappa = []
+        for P in (3675.0, 33675.0):
+            twin.reset()
+            for d in np.linspace(0.0, 3e-3, 7):
+                st = twin.pose(L, d, P)
+            kappa.append(st.curvature_fit)
+        twin.reset()
+        for d in np.linspace(0.0, 5e-3, 11):
+            st = twin.pose(L, d, 20e3)
+        t = params.tendon
+        stretch = st.tendon_tension * (t.path_length / t.EA + t.drive_compliance)
+        rows[L] = (float(np.degrees(np.max(np.abs(a_up - a_down)))),
+                   100.0 * (1.0 - kappa[1] / kappa[0]), 100.0 * stretch / 5e-3)
+    return rows
+
+
 def main() -> int:
     ds = load_curvature_dataset(HERE / "curvature_sweep.csv")
     print(f"{ds.source}: {len(ds)} rows")
@@ -84,6 +110,11 @@ def main() -> int:
     print("best-fit CC arc, tip error as % of length (mean, max over 1-5 mm pull, 4/34 kPa):")
     for L_mm, (mean, mx) in cc_shape_error().items():
         print(f"  l = {L_mm:3d} mm: mean {mean:5.2f} %, max {mx:5.2f} %")
+    print("twin effects: tip-angle hysteresis over 0-5-0 mm at 20 kPa; bending reduction 4 -> 34 kPa "
+          "at 3 mm; share of 5 mm travel taken by tendon stretch")
+    for L, (hyst, reduction, share) in twin_effects().items():
+        print(f"  l = {L * 1e3:3.0f} mm: hysteresis {hyst:4.1f} deg, reduction {reduction:4.1f} %, "
+              f"stretch {share:4.1f} %")
     return 0
 
 
