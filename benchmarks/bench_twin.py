@@ -64,14 +64,11 @@ def main(argv=None) -> int:
 
     pick = np.linspace(0, len(vectors) - 1, args.baseline).astype(int)
     base_t, z = [], (0.0, 1.0)
-    agree = []
-    ref_params = params.with_value("tendon.mu", params.tendon.mu)
     for k in pick:
         t0 = time.perf_counter()
         ref = solve_reference(vectors[k], z0=z)
         base_t.append(time.perf_counter() - t0)
         z = (ref.base_moment, ref.tension)
-    del ref_params, agree
 
     s_med, s_p95 = stats(solve_t)
     p_med, p_p95 = stats(pose_t)

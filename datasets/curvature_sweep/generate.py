@@ -20,7 +20,6 @@ import argparse
 import sys
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pandas as pd
 

@@ -52,7 +52,7 @@ ROD_INPUTS = ("L", "l_sheath", "notch_length", "EI_p", "EI_n", "d_p", "d_n", "EA
               "F_smooth", "path", "c_drive", "mu", "M_c", "EI_m", "w_c", "w_s", "g_x", "g_y",
               "h_over", "delta", "K_ref")
 
-#: Newton iterations for the curvature in (R1); with the monotone start 4 reach about 1e-12 relative
+#: Newton iterations for the curvature in (R1); from the monotone start 5 reach rounding level
 #: over the twin's range (checked in the tests against a bisection).
 _INVERSION_ITERATIONS = 5
 
