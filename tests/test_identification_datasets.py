@@ -87,46 +87,27 @@ def test_unit_mismatch_in_metadata(saved):
         load_curvature_dataset(saved)
 
 
-def test_nan_names_column_and_line(saved):
-    def edit(frame):
-        frame.loc[3, "curvature_per_m"] = ""
-    _rewrite_csv(saved, edit)
-    with pytest.raises(DatasetError, match=r"rig\.csv: column 'curvature_per_m', line 5 "
-                                           r"\(data row 4\): NaN"):
-        load_curvature_dataset(saved)
+def _set_cell(path, row, column, value):
+    frame = pd.read_csv(path, dtype=str, keep_default_na=False)
+    frame.loc[row, column] = value
+    frame.to_csv(path, index=False)
 
 
-def test_not_a_number_names_column_and_line(saved):
-    def edit(frame):
-        frame.loc[1, "length_mm"] = "forty"
-    _rewrite_csv(saved, edit)
-    with pytest.raises(DatasetError, match=r"column 'length_mm', line 3 \(data row 2\): 'forty' is "
-                                           r"not a number"):
-        load_curvature_dataset(saved)
-
-
-@pytest.mark.parametrize("column, value, words", [
-    ("length_mm", "-5", "must be positive"),
-    ("tendon_disp_mm", "150", "below length_mm"),
-    ("tendon_disp_mm", "-0.5", "0 or more"),
-    ("pressure_kpa_gauge", "900", "kPa gauge"),
-    ("curvature_per_m", "1e5", "full turn"),
-    ("repeat", "1.5", "non-negative integer"),
+@pytest.mark.parametrize("row, column, value, message", [
+    (3, "curvature_per_m", "", r"column 'curvature_per_m', line 5 \(data row 4\): NaN"),
+    (3, "curvature_per_m", "nan", r"column 'curvature_per_m', line 5 \(data row 4\): NaN"),
+    (1, "length_mm", "forty", r"column 'length_mm', line 3 \(data row 2\): 'forty' is not a number"),
+    (0, "sweep", "sideways", r"column 'sweep', line 2 .*'sideways' is not one of up"),
+    (2, "length_mm", "-5", r"column 'length_mm', line 4 .*out of range: must be positive"),
+    (2, "tendon_disp_mm", "150", r"column 'tendon_disp_mm', line 4 .*out of range: .*below length"),
+    (2, "tendon_disp_mm", "-0.5", r"column 'tendon_disp_mm', line 4 .*out of range: .*0 or more"),
+    (2, "pressure_kpa_gauge", "900", r"column 'pressure_kpa_gauge', line 4 .*out of range: .*kPa gauge"),
+    (2, "curvature_per_m", "1e5", r"column 'curvature_per_m', line 4 .*out of range: .*full turn"),
+    (2, "repeat", "1.5", r"column 'repeat', line 4 .*out of range: .*non-negative integer"),
 ])
-def test_out_of_range_names_column_and_line(saved, column, value, words):
-    def edit(frame):
-        frame.loc[2, column] = value
-    _rewrite_csv(saved, edit)
-    with pytest.raises(DatasetError, match=rf"rig\.csv: column '{column}', line 4 \(data row 3\): "
-                                           rf"value .* out of range: .*{words}"):
-        load_curvature_dataset(saved)
-
-
-def test_bad_sweep_label(saved):
-    def edit(frame):
-        frame.loc[0, "sweep"] = "sideways"
-    _rewrite_csv(saved, edit)
-    with pytest.raises(DatasetError, match=r"column 'sweep', line 2 .*'sideways' is not one of up"):
+def test_bad_value_names_file_column_and_line(saved, row, column, value, message):
+    _set_cell(saved, row, column, value)
+    with pytest.raises(DatasetError, match=r"rig\.csv: " + message):
         load_curvature_dataset(saved)
 
 

@@ -86,6 +86,8 @@ COLUMNS: dict[str, ColumnSpec] = {spec.name: spec for spec in (
 )}
 
 _SWEEP_VALUES = ("up", "down")
+#: cell texts read as a missing value (reported as NaN), not as a non-number
+_NA_TEXT = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "None")
 _METADATA_KEYS = {"schema", "name", "description", "columns", "robot", "source", "protocol",
                   "notes", "license"}
 _REQUIRED_METADATA = ("schema", "name", "columns")
@@ -369,7 +371,7 @@ def load_curvature_dataset(path: str | Path, metadata: str | Path | None = None)
     except ParamError as exc:
         raise DatasetError(str(exc)) from None
     try:
-        frame = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""],
+        frame = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=list(_NA_TEXT),
                             skipinitialspace=True)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise DatasetError(f"{path}: cannot read as CSV: {exc}") from None

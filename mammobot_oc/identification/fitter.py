@@ -122,15 +122,23 @@ class FitOptions:
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<options>") -> "FitOptions":
-        fields = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - fields)
-        if unknown:
-            raise ValueError(f"{source}: unknown fit option {unknown[0]!r}; known: "
-                             f"{', '.join(sorted(fields))}")
-        data = dict(data)
+        data = dict(reject_unknown_keys(cls, data, source, "fit option"))
         if "bounds" in data:
             data["bounds"] = {k: tuple(float(x) for x in v) for k, v in data["bounds"].items()}
         return cls(**data)
+
+
+def reject_unknown_keys(cls, data, source: str, what: str = "key") -> dict:
+    """``data`` if it is a mapping whose keys are all fields of dataclass ``cls``, else an error."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: expected a mapping of {cls.__name__} settings, got "
+                         f"{type(data).__name__}")
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ValueError(f"{source}: unknown {what} {unknown[0]!r}; known: "
+                         f"{', '.join(sorted(fields))}")
+    return data
 
 
 # ============================================================================ residual Functions

@@ -22,7 +22,7 @@ import yaml
 from ..models.consistent import CONSISTENT_NAME, ConsistentSettings, build_consistent
 from ..params import load_robot_params
 from .datasets import CurvatureDataset, load_curvature_dataset
-from .fitter import FitOptions, fit_model
+from .fitter import FitOptions, fit_model, reject_unknown_keys
 from .results import FitResult, results_frame
 
 __all__ = ["PAPER_TABLE_II_MAE_PER_M", "StudyConfig", "Table2Study", "run_table2",
@@ -67,19 +67,11 @@ class StudyConfig:
     @classmethod
     def from_yaml(cls, path: str | Path) -> "StudyConfig":
         text = Path(path).read_text()
-        data = yaml.safe_load(text) or {}
-        if not isinstance(data, dict):
-            raise ValueError(f"{path}: expected a mapping of study settings")
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(yaml.safe_load(text) or {}, source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<config>") -> "StudyConfig":
-        fields = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - fields)
-        if unknown:
-            raise ValueError(f"{source}: unknown key {unknown[0]!r}; known keys: "
-                             f"{', '.join(sorted(fields))}")
-        data = dict(data)
+        data = dict(reject_unknown_keys(cls, data, source))
         if "options" in data:
             data["options"] = FitOptions.from_dict(data["options"] or {}, f"{source}: options")
         if "models" in data:
