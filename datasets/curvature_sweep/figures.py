@@ -28,6 +28,13 @@ from mammobot_oc.twin.ccfit import cc_points  # noqa: E402
 HERE = Path(__file__).resolve().parent
 
 
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def curvature_vs_displacement(frame: pd.DataFrame, out: Path) -> Path:
     pressures = sorted(frame["pressure_kpa_gauge"].unique())
     lengths = sorted(frame["length_mm"].unique())
@@ -48,11 +55,7 @@ def curvature_vs_displacement(frame: pd.DataFrame, out: Path) -> Path:
     axes[0].set_ylabel("curvature (CC inverse of the tip) [1/m]")
     axes[-1].legend(title="length", fontsize=7, ncol=2)
     fig.suptitle("Twin curvature sweep: measured (o up, v down), true (lines)")
-    fig.tight_layout()
-    path = out / "curvature_vs_displacement.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "curvature_vs_displacement.png")
 
 
 def curvature_vs_length(frame: pd.DataFrame, out: Path) -> Path:
@@ -70,11 +73,7 @@ def curvature_vs_length(frame: pd.DataFrame, out: Path) -> Path:
     ax.set_title("Curvature over length (loading, mean of 3 repeats)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    path = out / "curvature_vs_length.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "curvature_vs_length.png")
 
 
 def hysteresis_loop(out: Path) -> Path:
@@ -101,11 +100,7 @@ def hysteresis_loop(out: Path) -> Path:
     ax.set_title("Loading/unloading at l = 60 mm, 20 kPa gauge")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = out / "hysteresis_loop.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "hysteresis_loop.png")
 
 
 def cc_shape(out: Path) -> Path:
@@ -128,11 +123,7 @@ def cc_shape(out: Path) -> Path:
     ax.set_title("Twin shape vs best-fit CC arc (4 mm pull, 20 kPa)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
-    fig.tight_layout()
-    path = out / "cc_shape.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out / "cc_shape.png")
 
 
 def main(argv=None) -> int:

@@ -53,7 +53,7 @@ ROD_INPUTS = ("L", "l_sheath", "notch_length", "EI_p", "EI_n", "d_p", "d_n", "EA
               "h_over", "delta", "K_ref")
 
 #: Newton iterations for the curvature in (R1); from the monotone start 5 reach rounding level
-#: over the twin's range (checked in the tests against a bisection).
+#: over the twin's range (the tests check the residual on random cases).
 _INVERSION_ITERATIONS = 5
 
 #: Floor on the collapse moment (N m) so that P = 0 is an ordinary point of (R2).
