@@ -216,3 +216,19 @@ def test_no_command_sequence_exceeds_the_limits(commands, policy):
                 # 1e-12 rad: float rounding of the scaled steps
                 assert ax.min_angle - 1e-12 <= getattr(phase.goals, axis) <= ax.max_angle + 1e-12
         goals = plan.phases[-1].goals
+
+
+# ---------------------------------------------------------------------- structure
+def test_only_one_module_imports_the_sdk():
+    package = REPO / "mammobot_oc"
+    importers = sorted(str(p.relative_to(package)) for p in package.rglob("*.py")
+                       if "import dynamixel_sdk" in p.read_text() or "from dynamixel_sdk" in p.read_text())
+    assert importers == ["hardware/dxl_bus.py"]
+
+
+def test_executors_follow_the_protocol_and_construct_without_side_effects():
+    from mammobot_oc.hardware import DynamixelExecutor, Executor, SimExecutor
+    rig = RigConfig().replace(bus=RigConfig().bus.replace(port="/dev/no-such-port"))
+    for executor in (DynamixelExecutor(rig), SimExecutor(rig)):     # nothing opened yet
+        assert isinstance(executor, Executor)
+        assert executor.state == "closed"

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import logging
 import math
+import time
 
 from ..params import P_ATM_PA
 from .config import RigConfig
@@ -32,8 +33,8 @@ log = logging.getLogger(__name__)
 class DynamixelExecutor(CycleExecutor):
     """Drive the rig (or the emulator: pass its pty as ``port``) through ``dynamixel-sdk``."""
 
-    def __init__(self, config: RigConfig, *, port: str | None = None, **kwargs):
-        super().__init__(config, **kwargs)
+    def __init__(self, config: RigConfig, *, port: str | None = None, clock=time.monotonic):
+        super().__init__(config, clock=clock)
         self.port = port or config.bus.port
         self.table = servo_table(config.bus.protocol_version)
         self.bus = DynamixelBus(self.port, config.bus.baud, config.bus.protocol_version,
