@@ -188,7 +188,9 @@ class TrackerConfig:
     Brightness is measured on ``marker_channel`` (0 blue, 1 green, 2 red): the channel the
     coloured saline transmits best, so that the tinted sheath never looks as dark as the marker.
     The sheath is found by hue and saturation (OpenCV HSV, hue 0-180). Areas are in pixels at
-    the full image size; the tracker scales them with the image.
+    the full image size; the tracker scales them with the image. The temporal gate rejects a tip
+    that jumps farther than the robot can move since the last accepted frame (``gate_window``
+    0 disables it).
     """
 
     marker_channel: int = 0
@@ -204,13 +206,18 @@ class TrackerConfig:
     epipolar_tolerance_px: float = 2.0
     min_confidence: float = 0.3
     reference_width: int = 1280
+    #: Temporal gate: a tip may move at most this fast (m/s) plus ``gate_margin`` (m) from the
+    #: last accepted position, if that is less than ``gate_window`` (s) old.
+    max_tip_speed: float = 0.05
+    gate_margin: float = 0.001
+    gate_window: float = 0.5
 
     @classmethod
     def from_dict(cls, data, source: str) -> "TrackerConfig":
         keys = ("marker_channel", "marker_threshold", "marker_length_mm", "marker_area_px",
                 "sheath_hue", "sheath_min_saturation", "sheath_min_value", "sheath_radius_mm",
                 "sheath_area_px", "roi_px", "epipolar_tolerance_px", "min_confidence",
-                "reference_width")
+                "reference_width", "max_tip_speed_mm_s", "gate_margin_mm", "gate_window_s")
         d = _take(data, source, (), keys)
         kw = {}
         ints = {"marker_channel": (0, 2), "marker_threshold": (1, 254),
@@ -233,6 +240,14 @@ class TrackerConfig:
                                                   f"{source}: epipolar_tolerance_px", 0.01, 100.0)
         if "min_confidence" in d:
             kw["min_confidence"] = _number(d["min_confidence"], f"{source}: min_confidence", 0, 1)
+        if "max_tip_speed_mm_s" in d:
+            kw["max_tip_speed"] = _number(d["max_tip_speed_mm_s"], f"{source}: max_tip_speed_mm_s",
+                                          0.0, 1e5) * 1e-3
+        if "gate_margin_mm" in d:
+            kw["gate_margin"] = _number(d["gate_margin_mm"], f"{source}: gate_margin_mm",
+                                        0.0, 1e3) * 1e-3
+        if "gate_window_s" in d:
+            kw["gate_window"] = _number(d["gate_window_s"], f"{source}: gate_window_s", 0.0, 1e3)
         return cls(**kw)
 
 

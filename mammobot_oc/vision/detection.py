@@ -25,7 +25,7 @@ import numpy as np
 
 from .config import TrackerConfig
 
-__all__ = ["Detection", "MarkerDetector", "SheathDetector", "check_image"]
+__all__ = ["Detection", "MarkerDetector", "SheathDetector", "check_image", "decimate"]
 
 _NAN2 = np.array([np.nan, np.nan])
 
@@ -50,6 +50,8 @@ class Detection:
     full_frame: bool = False
     axis: np.ndarray = dataclasses.field(default_factory=lambda: _NAN2.copy())
     elongation: float = 0.0
+    half_extent_px: float = float("nan")
+    half_width_px: float = float("nan")
 
 
 def _invalid(reason: str, window, full: bool) -> Detection:
@@ -83,6 +85,15 @@ def _far_points(points: np.ndarray, base: np.ndarray, band: float) -> tuple[np.n
     return points[d >= dmax - band].mean(axis=0), dmax
 
 
+def decimate(image: np.ndarray, factor: int) -> np.ndarray:
+    """The image subsampled by ``factor`` (nearest pixel: cheap, and a thin dark marker keeps
+    full contrast where averaging would wash it out)."""
+    if factor <= 1:
+        return image
+    h, w = image.shape[:2]
+    return cv2.resize(image, (w // factor, h // factor), interpolation=cv2.INTER_NEAREST)
+
+
 class _Detector:
     def __init__(self, config: TrackerConfig, image_size: tuple[int, int]):
         self.config = config
@@ -90,6 +101,9 @@ class _Detector:
         self.scale = self.image_size[0] / float(config.reference_width)
         self.half_roi = max(8, int(round(0.5 * config.roi_px * self.scale)))
         self.edge = max(2, int(round(3 * self.scale)))   # blob this close to a window edge: cut
+        #: whole-frame searches run at 1/decimation resolution (2 at 1280 px wide): the marker
+        #: is still 2-3 px wide there
+        self.decimation = max(1, int(round(2.0 * self.scale)))
 
     def _touches(self, x, y, w, h, window, full) -> str:
         """Which edge a blob's bounding box touches: the image's (cut off) or the ROI's."""
@@ -107,12 +121,49 @@ class _Detector:
 class MarkerDetector(_Detector):
     """Finds the dark tip marker (brightness threshold, weighted centroid, distal end)."""
 
-    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None) -> Detection:
-        """Search the ROI around ``predicted_px`` (or the whole frame if ``None``)."""
+    def coarse(self, small: np.ndarray, factor: int) -> tuple[np.ndarray | None, str]:
+        """Whole-frame search on the image decimated by ``factor``: the marker's rough pixel."""
+        cfg = self.config
+        channel = cv2.extractChannel(small, cfg.marker_channel)
+        _, mask = cv2.threshold(channel, cfg.marker_threshold, 255, cv2.THRESH_BINARY_INV)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        s2 = (self.scale / factor) ** 2
+        amin, amax = cfg.marker_area_px[0] * s2, cfg.marker_area_px[1] * s2
+        areas = [cv2.contourArea(c) + 0.5 * cv2.arcLength(c, True) + 1.0 for c in contours]
+        ok = sorted((i for i, a in enumerate(areas) if amin <= a <= amax), key=lambda i: -areas[i])
+        if not ok:
+            big = max(areas, default=0.0) * factor ** 2
+            return None, ("no dark blob" if not contours else
+                          f"dark blobs of the wrong size (largest {big:.0f} px, expected "
+                          f"{amin * factor ** 2:.0f}-{amax * factor ** 2:.0f} px)")
+        if len(ok) > 1 and areas[ok[1]] >= 0.5 * areas[ok[0]]:
+            return None, f"ambiguous: {len(ok)} dark blobs of similar size"
+        centre = contours[ok[0]][:, 0, :].astype(float).mean(axis=0)
+        return (centre + 0.5) * factor - 0.5, ""
+
+    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None,
+               small: np.ndarray | None = None) -> Detection:
+        """Search the ROI around ``predicted_px``, or the whole frame if it is ``None``.
+
+        The whole-frame search runs on ``small`` (the image decimated by :attr:`decimation`,
+        computed here if not given) and refines in a ROI at full resolution.
+        """
+        W, H = self.image_size
+        if predicted_px is None or not np.all(np.isfinite(predicted_px)):
+            if small is None:
+                small = decimate(image, self.decimation)
+            rough, reason = self.coarse(small, self.decimation)
+            if rough is None:
+                return _invalid(reason, (0, 0, W, H), True)
+            det = self._search(image, base_px, rough)
+            return dataclasses.replace(det, full_frame=True, searched=(0, 0, W, H))
+        return self._search(image, base_px, predicted_px)
+
+    def _search(self, image: np.ndarray, base_px: np.ndarray, predicted_px) -> Detection:
         cfg = self.config
         W, H = self.image_size
-        full = predicted_px is None or not np.all(np.isfinite(predicted_px))
-        window = (0, 0, W, H) if full else _window(predicted_px, self.half_roi, W, H)
+        full = False
+        window = _window(predicted_px, self.half_roi, W, H)
         x0, y0, x1, y1 = window
         if x1 - x0 < 4 or y1 - y0 < 4:
             return _invalid("the predicted position is outside the image", window, full)
@@ -172,6 +223,9 @@ class MarkerDetector(_Detector):
             axis = -axis
         spread = math.hypot(mu20 - mu02, 2.0 * mu11)
         elongation = float(spread / max(mu20 + mu02, 1e-12))   # 0 round .. 1 a line
+        var_minor = 0.5 * (mu20 + mu02 - spread) / m["m00"]
+        half_width = math.sqrt(3.0 * max(var_minor, 0.0))      # a bar of width w: var w^2/12
+        half_extent = math.sqrt(3.0 * 0.5 * (mu20 + mu02 + spread) / m["m00"])
         if elongation > 0.3:
             # sub-pixel distal end from the spread along the axis: a uniform bar of length a has
             # variance a^2 / 12, so its end lies sqrt(3 var) from the centroid; the same rule in
@@ -186,24 +240,67 @@ class MarkerDetector(_Detector):
         if conf < cfg.min_confidence:
             return _invalid(f"low confidence {conf:.2f}", window, full)
         return Detection(True, point, distal, float(areas[best]), conf, "", window, full,
-                         axis, elongation)
+                         axis, elongation, half_extent, half_width)
 
 
 class SheathDetector(_Detector):
     """Finds the coloured sheath and its distal tip (HSV threshold, apex, round-cap correction)."""
 
-    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None) -> Detection:
+    def coarse(self, small: np.ndarray, factor: int, base_px: np.ndarray
+               ) -> tuple[np.ndarray | None, str]:
+        """Whole-frame search on the decimated image: the rough pixel of the sheath's apex."""
+        mask = self._mask(small)
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        if not contours:
+            return None, "no sheath-coloured pixels"
+        areas = [cv2.contourArea(c) + 0.5 * len(c) + 1.0 for c in contours]
+        best = int(np.argmax(areas))
+        s2 = (self.scale / factor) ** 2
+        amin = self.config.sheath_area_px[0] * s2
+        amax = self.config.sheath_area_px[1] * s2
+        if not amin <= areas[best] <= amax:
+            return None, (f"sheath blob of the wrong size ({areas[best] * factor ** 2:.0f} px, "
+                          f"expected {amin * factor ** 2:.0f}-{amax * factor ** 2:.0f} px)")
+        pts = contours[best][:, 0, :].astype(float)
+        base = (np.asarray(base_px, float) + 0.5) / factor - 0.5
+        apex, _ = _far_points(pts, base, 1.0)
+        return (apex + 0.5) * factor - 0.5, ""
+
+    def _mask(self, image: np.ndarray) -> np.ndarray:
+        cfg = self.config
+        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
+        lo = (cfg.sheath_hue[0], cfg.sheath_min_saturation, cfg.sheath_min_value)
+        hi = (cfg.sheath_hue[1], 255, 255)
+        return cv2.inRange(hsv, lo, hi)
+
+    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None,
+               small: np.ndarray | None = None, radius_px: float | None = None) -> Detection:
+        """Search the ROI around ``predicted_px``, or the whole frame if it is ``None``.
+
+        ``radius_px`` is the sheath's expected radius in the image (a first guess for the cap
+        fit; measured with a distance transform if not given).
+        """
+        W, H = self.image_size
+        if predicted_px is None or not np.all(np.isfinite(predicted_px)):
+            if small is None:
+                small = decimate(image, self.decimation)
+            rough, reason = self.coarse(small, self.decimation, base_px)
+            if rough is None:
+                return _invalid(reason, (0, 0, W, H), True)
+            det = self._search(image, base_px, rough, radius_px)
+            return dataclasses.replace(det, full_frame=True, searched=(0, 0, W, H))
+        return self._search(image, base_px, predicted_px, radius_px)
+
+    def _search(self, image: np.ndarray, base_px: np.ndarray, predicted_px,
+                radius_px: float | None) -> Detection:
         cfg = self.config
         W, H = self.image_size
-        full = predicted_px is None or not np.all(np.isfinite(predicted_px))
-        window = (0, 0, W, H) if full else _window(predicted_px, self.half_roi, W, H)
+        full = False
+        window = _window(predicted_px, self.half_roi, W, H)
         x0, y0, x1, y1 = window
         if x1 - x0 < 4 or y1 - y0 < 4:
             return _invalid("the predicted position is outside the image", window, full)
-        hsv = cv2.cvtColor(image[y0:y1, x0:x1], cv2.COLOR_BGR2HSV)
-        lo = (cfg.sheath_hue[0], cfg.sheath_min_saturation, cfg.sheath_min_value)
-        hi = (cfg.sheath_hue[1], 255, 255)
-        mask = cv2.inRange(hsv, lo, hi)
+        mask = self._mask(image[y0:y1, x0:x1])
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return _invalid("no sheath-coloured pixels", window, full)
@@ -241,11 +338,14 @@ class SheathDetector(_Detector):
         local, _ = cv2.findContours(filled, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if local:
             pts = max(local, key=len)[:, 0, :].astype(float) + [lx0, ly0]
-        dist = cv2.distanceTransform(filled, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
         a = apex - [lx0, ly0]
-        r_win = int(max(4, 0.5 * half))
-        wx0, wy0 = int(max(a[0] - r_win, 0)), int(max(a[1] - r_win, 0))
-        radius = float(dist[wy0:int(a[1] + r_win) + 1, wx0:int(a[0] + r_win) + 1].max())
+        if radius_px is not None and np.isfinite(radius_px):
+            radius = float(radius_px)
+        else:
+            dist = cv2.distanceTransform(filled, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            r_win = int(max(4, 0.5 * half))
+            wx0, wy0 = int(max(a[0] - r_win, 0)), int(max(a[1] - r_win, 0))
+            radius = float(dist[wy0:int(a[1] + r_win) + 1, wx0:int(a[0] + r_win) + 1].max())
         if radius < 1.0:
             return _invalid("the sheath is too thin to locate its tip", window, full)
         cap = np.zeros_like(filled)
@@ -270,7 +370,7 @@ class SheathDetector(_Detector):
             fitted = _fit_circle(pts[on_cap], trim_px=1.0)
             if fitted is not None and abs(fitted[1] - radius) < 0.5 * radius \
                     and np.hypot(*(fitted[0] - guess)) < 0.6 * radius:
-                tip = fitted[0]
+                tip, radius = fitted
         if not full:
             # the whole cap must lie inside the ROI, or the window clips it and the fit drifts
             margin = min(tip[0], tip[1], (x1 - x0) - 1 - tip[0], (y1 - y0) - 1 - tip[1])
@@ -303,9 +403,10 @@ def _kasa(points: np.ndarray):
     p = points - mean
     A = np.column_stack([2.0 * p[:, 0], 2.0 * p[:, 1], np.ones(len(p))])
     b = np.sum(p ** 2, axis=1)
-    sol, _, rank, _ = np.linalg.lstsq(A, b, rcond=None)
-    if rank < 3:
+    AtA = A.T @ A                                   # normal equations: 3x3, cheap
+    if abs(np.linalg.det(AtA)) <= 1e-12 * np.trace(AtA) ** 3:   # collinear points
         return None
+    sol = np.linalg.solve(AtA, A.T @ b)
     centre = sol[:2]
     r2 = sol[2] + centre @ centre
     if r2 <= 0:

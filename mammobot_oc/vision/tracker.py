@@ -8,7 +8,11 @@ found there (re-acquisition). Before triangulating it checks that the two views 
 2. epipolar consistency: the right point within ``epipolar_tolerance_px`` of the left point's
    epipolar line;
 3. for the marker, similar blob areas in the two views (a partly hidden marker shifts its
-   centroid) and a plausible 3-D marker half-length.
+   centroid), a plausible 3-D marker half-length, and blob lengths in both views that agree with
+   the 3-D marker's projections;
+4. a temporal gate: no jump farther than the robot can move since the last accepted frame.
+   (A marker lying along the baseline and partly hidden in one view can be mistaken for a marker
+   tilted in depth: two views cannot tell them apart, so only the gate catches its onset.)
 
 The catheter tip is the marker centroid moved half a marker length along the marker's axis
 (centroid -> distal end, triangulated): the paper triangulates the centroid of a marker covering
@@ -24,7 +28,7 @@ import numpy as np
 
 from .camera import StereoCalibration
 from .config import TrackerConfig
-from .detection import Detection, MarkerDetector, SheathDetector, check_image
+from .detection import Detection, MarkerDetector, SheathDetector, check_image, decimate
 from .observation import Observation
 from .registration import RigidTransform
 from .sources import StereoFrame
@@ -39,6 +43,10 @@ _MARKER_CAP_ALLOWANCE_M = 1.5e-3
 #: Largest ratio of the marker's blob areas in the two views (the views differ by a few degrees
 #: and a few per cent in distance; half a marker hidden in one view doubles the ratio).
 _AREA_RATIO_MAX = 1.6
+#: Largest relative difference between the views of the marker's measured length over its
+#: predicted length: over 40 unobstructed workspace shapes it stayed within 0.91-1.10 (1280x720)
+#: and 0.93-1.13 (640x360), while a distal end hidden in one view gave 0.61-0.83.
+_EXTENT_MISMATCH_MAX = 0.15
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,28 +89,59 @@ class StereoTracker:
         self._sheath = SheathDetector(config, size)
         base = (registration.inverse().apply(np.zeros(3)) if base_camera is None
                 else np.asarray(base_camera, float).reshape(3))
+        self._base_camera = base
         bl, br = calibration.project(base[None, :])
         self._base_px = (bl[0], br[0])
+        # in pixels of the image, whatever its size: detection noise does not shrink with it
+        self._epipolar_tol = config.epipolar_tolerance_px
         self.reset()
 
     def reset(self) -> None:
-        """Forget the last positions: the next frame is searched in full."""
+        """Forget the last positions: the next frame is searched in full and is not gated."""
         self._predicted = {"marker": [None, None], "sheath": [None, None]}
+        self._accepted = {"catheter": None, "sheath": None}     # (t, position in camera frame)
+        self._sheath_depth_point = self._base_camera
+
+    def _gate(self, kind: str, t: float, point: np.ndarray) -> str:
+        """Reject a jump the robot cannot make; remember accepted positions."""
+        cfg = self.config
+        last = self._accepted[kind]
+        if last is not None and cfg.gate_window > 0 and 0.0 <= t - last[0] <= cfg.gate_window:
+            jump = float(np.linalg.norm(point - last[1]))
+            limit = cfg.max_tip_speed * (t - last[0]) + cfg.gate_margin
+            if jump > limit:
+                return (f"{kind} tip jumped {jump * 1e3:.2f} mm in {(t - last[0]) * 1e3:.1f} ms "
+                        f"(limit {limit * 1e3:.2f} mm)")
+        self._accepted[kind] = (t, point.copy())
+        return ""
 
     @property
     def base_px(self) -> tuple[np.ndarray, np.ndarray]:
         return self._base_px
 
-    def _detect(self, kind: str, detector, images) -> list[Detection]:
+    def _detect(self, kind: str, images, smalls: list) -> list[Detection]:
+        detector = self._marker if kind == "marker" else self._sheath
         out = []
         for side, image in enumerate(images):
             pred = self._predicted[kind][side]
-            det = detector.detect(image, self._base_px[side], pred)
+            extra = {} if kind == "marker" else {"radius_px": self._sheath_radius_px(side)}
+            det = detector.detect(image, self._base_px[side], pred, **extra)
             if not det.valid and pred is not None:     # lost in the ROI: re-acquire
-                det = detector.detect(image, self._base_px[side], None)
+                pred = None
+            if pred is None and not det.full_frame:
+                if smalls[side] is None:               # one decimated copy for both targets
+                    smalls[side] = decimate(image, detector.decimation)
+                det = detector.detect(image, self._base_px[side], None, smalls[side], **extra)
             self._predicted[kind][side] = det.point if det.valid else None
             out.append(det)
         return out
+
+    def _sheath_radius_px(self, side: int) -> float:
+        """The sheath's radius in the image, at the depth of the last sheath tip (or the base)."""
+        point = self._sheath_depth_point
+        cam = self.calibration.left if side == 0 else self.calibration.right
+        z = point[2] if side == 0 else float((self.calibration.R @ point + self.calibration.T)[2])
+        return float(cam.K[0, 0] * self.config.sheath_radius / max(z, 1e-3))
 
     def track(self, frame: StereoFrame) -> Observation:
         """The observation for one frame pair (see :meth:`track_full` for the details)."""
@@ -119,10 +158,17 @@ class StereoTracker:
             return TrackResult(obs, (None, None), (None, None), _NAN3, _NAN3)
         images = (check_image(frame.left, size, f"frame {frame.index} left"),
                   check_image(frame.right, size, f"frame {frame.index} right"))
-        marker = self._detect("marker", self._marker, images)
-        sheath = self._detect("sheath", self._sheath, images)
+        smalls = [None, None]
+        marker = self._detect("marker", images, smalls)
+        sheath = self._detect("sheath", images, smalls)
         cath_cam, cath_reason, cath_epi, conf = self._catheter(marker)
         sheath_cam, sheath_reason, sheath_epi = self._sheath_tip(sheath)
+        if not cath_reason:
+            cath_reason = self._gate("catheter", frame.t, cath_cam)
+        if not sheath_reason:
+            sheath_reason = self._gate("sheath", frame.t, sheath_cam)
+        if not sheath_reason:
+            self._sheath_depth_point = sheath_cam
         reg = self.registration
         cath = reg.apply(cath_cam) if not cath_reason else _NAN3
         sh = reg.apply(sheath_cam) if not sheath_reason else _NAN3
@@ -148,7 +194,7 @@ class StereoTracker:
         xr = cal.right.normalize(np.vstack([right.point, right.distal,
                                             right.point + step * right.axis]))
         epi = epipolar_distance_normalised(cal, xl[:1], xr[:1])[0]
-        if not epi <= self.config.epipolar_tolerance_px:
+        if not epi <= self._epipolar_tol:
             self._forget("marker")
             return _NAN3, f"marker fails the epipolar check ({epi:.2f} px)", float(epi), 0.0
         ratio = max(left.area_px, right.area_px) / max(min(left.area_px, right.area_px), 1e-9)
@@ -167,6 +213,21 @@ class StereoTracker:
         direction = _marker_direction(cal, xl, xr, axis / length,
                                       (left.elongation, right.elongation))
         tip = centre + half * direction
+        # each view's blob must be as long as the 3-D marker predicts there: a marker partly
+        # hidden in one view is short in that view only. Per view: measured half-extent over
+        # (predicted projected half-length + the marker's half-width seen at that depth), the
+        # half-width (m) being the mean of the two views' (a hidden part narrows one of them)
+        ends_l, ends_r = cal.project(np.vstack([centre - half * direction, tip]))
+        z_l = centre[2]
+        z_r = float((cal.R @ centre + cal.T)[2])
+        f_l, f_r = cal.left.K[0, 0], cal.right.K[0, 0]
+        width_m = 0.5 * (left.half_width_px * z_l / f_l + right.half_width_px * z_r / f_r)
+        q = [det.half_extent_px / (0.5 * np.linalg.norm(ends[1] - ends[0]) + width_m * f / z)
+             for det, ends, f, z in ((left, ends_l, f_l, z_l), (right, ends_r, f_r, z_r))]
+        if not abs(q[0] / q[1] - 1.0) <= _EXTENT_MISMATCH_MAX:
+            self._forget("marker")
+            return (_NAN3, f"marker length differs between the views (ratio {q[0] / q[1]:.2f}): "
+                    "partly hidden?", float(epi), 0.0)
         return tip, "", float(epi), float(min(left.confidence, right.confidence))
 
     def _sheath_tip(self, dets) -> tuple[np.ndarray, str, float]:
@@ -177,7 +238,7 @@ class StereoTracker:
         xl = cal.left.normalize(dets[0].point[None, :])
         xr = cal.right.normalize(dets[1].point[None, :])
         epi = epipolar_distance_normalised(cal, xl, xr)[0]
-        if not epi <= self.config.epipolar_tolerance_px:
+        if not epi <= self._epipolar_tol:
             self._forget("sheath")
             return _NAN3, f"sheath tip fails the epipolar check ({epi:.2f} px)", float(epi)
         return triangulate_normalised(cal, xl, xr)[0], "", float(epi)

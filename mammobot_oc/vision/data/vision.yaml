@@ -6,8 +6,8 @@
 #   centre, image "down" along -y so that insertion points up the image. Intrinsics and lens
 #   distortion are typical of a 1280x720 USB webcam with about 65 deg horizontal field of view.
 # tracker: thresholds for the dark tip marker (brightness on the blue channel, which the blue
-#   saline transmits best) and the blue sheath (hue/saturation), the region of interest, and the
-#   consistency checks.
+#   saline transmits best) and the blue sheath (hue/saturation), the region of interest, the
+#   consistency checks and the temporal gate.
 rig:
   image_size: [1280, 720]
   left:
@@ -53,3 +53,7 @@ tracker:
   epipolar_tolerance_px: 2.0
   min_confidence: 0.3
   reference_width: 1280
+  # the robot moves its tip by a few mm/s (duty cycle of III-D: about 3.5 mm per 2 s cycle)
+  max_tip_speed_mm_s: 50.0
+  gate_margin_mm: 1.0
+  gate_window_s: 0.5
