@@ -403,3 +403,22 @@ def test_refuse_policy_moves_nothing(emulator, protocol):
             ex.apply(Command(tendon_m=1.0))
         assert ex.state == "ready"
     assert not [e for e in emulator.history() if e.register == "goal_position"]
+
+
+def test_emulator_coupled_to_the_twin_moves_the_simulated_robot(protocol):
+    rig = _rig(protocol).replace(insert=RigConfig().insert.replace(speed=0.0),
+                                 channel=RigConfig().channel.replace(speed=0.0))
+    with EmulatorProcess(emulator_config_for(rig, twin=True)) as emu:
+        before = emu.twin_state()
+        with DynamixelExecutor(rig, port=emu.port) as ex:
+            for _ in range(3):
+                ex.apply(Command(insert_m=1.0))
+            time.sleep(0.2)                                    # a few twin steps at the final pose
+            after = emu.twin_state()
+    assert after.t > before.t
+    # three growth cycles: 15 deg of catheter drive, 30 deg of channel feed reached the twin;
+    # 1 deg: the twin's drive play (0.05 mm = 0.29 deg half-width) and drive compliance, which
+    # the twin applies to what it realises
+    np.testing.assert_allclose([after.actuators.insert, after.actuators.channel],
+                               [15 * DEG, 30 * DEG], atol=1 * DEG)
+    assert after.catheter_length > before.catheter_length

@@ -235,22 +235,20 @@ PRESSURE_STATUS_CLAMPED = 2
 PRESSURE_STATUS_WATCHDOG = 4
 
 
+def _by_protocol(tables: dict, protocol: float) -> ControlTable:
+    if protocol not in tables:
+        raise ValueError(f"Dynamixel protocol must be 1.0 or 2.0, got {protocol!r}")
+    return tables[protocol]
+
+
 def servo_table(protocol: float) -> ControlTable:
     """The MX-64AR table for ``protocol`` (1.0 or 2.0)."""
-    if protocol == 1.0:
-        return MX64_P1
-    if protocol == 2.0:
-        return MX64_P2
-    raise ValueError(f"Dynamixel protocol must be 1.0 or 2.0, got {protocol!r}")
+    return _by_protocol({1.0: MX64_P1, 2.0: MX64_P2}, protocol)
 
 
 def pressure_table(protocol: float) -> ControlTable:
     """The bridge's pressure-device table for ``protocol``."""
-    if protocol == 1.0:
-        return PRESSURE_P1
-    if protocol == 2.0:
-        return PRESSURE_P2
-    raise ValueError(f"Dynamixel protocol must be 1.0 or 2.0, got {protocol!r}")
+    return _by_protocol({1.0: PRESSURE_P1, 2.0: PRESSURE_P2}, protocol)
 
 
 #: Protocol 1.0 status error byte: bit -> meaning (e-manual "Status Packet").

@@ -19,6 +19,9 @@ Device semantics emulated (ROBOTIS e-manual, MX-64AR for Protocol 1.0 and 2.0):
 - the pressure device: goal pressure clamped to its maximum, first-order response, vent valve,
   and the bridge's watchdog (no host packet for its timeout: vent, and torque off on every servo).
 
+Optionally (``EmulatorConfig.twin``, :mod:`.twin_coupling`) the emulated servo positions and
+pressure drive the digital twin, so the SDK path moves the simulated robot.
+
 Faults can be injected from the controlling process: dropped packets (no reply, not executed),
 corrupted replies, late replies (timeouts), an overload error on a servo (which then turns its
 torque off, as the MX-64's shutdown does) and a disconnect (host traffic ignored).
@@ -48,6 +51,7 @@ from multiprocessing.connection import Connection
 from ..params import P_ATM_PA
 from .control_table import (PRESSURE_PA_PER_COUNT, PRESSURE_STATUS_CLAMPED, PRESSURE_STATUS_VENTED,
                             PRESSURE_STATUS_WATCHDOG, ControlTable, pressure_table, servo_table)
+from .twin_coupling import CoupledTwin, TwinCoupling
 from .protocol import (BROADCAST_ID, INST_ACTION, INST_BULK_READ, INST_PING, INST_READ,
                        INST_REG_WRITE, INST_SYNC_READ, INST_SYNC_WRITE, INST_WRITE, Packet,
                        PacketParser, encode_packet)
@@ -117,6 +121,8 @@ class EmulatorConfig:
     initial_ticks: tuple[tuple[int, int], ...] = ()
     max_speed_rpm: float = MX64_MAX_RPM
     pressure_time_constant_s: float = 0.05
+    #: step the digital twin from the servo positions and the pressure (None: no twin)
+    twin: TwinCoupling | None = None
 
     def __post_init__(self):
         if self.protocol not in (1.0, 2.0):
@@ -543,11 +549,14 @@ class BusEmulator:
         self.devices[dxl_id]._store(register, value)
 
 
-def emulator_config_for(rig, *, wire_time: bool = False) -> EmulatorConfig:
+def emulator_config_for(rig, *, wire_time: bool = False, twin: bool = False,
+                        seed: int = 0) -> EmulatorConfig:
     """An emulator matching a :class:`~.config.RigConfig`: its IDs, protocol and baud rate, with
-    every servo at the rig's zero pose."""
+    every servo at the rig's zero pose; ``twin=True`` couples it to the digital twin."""
     axes = rig.enabled_axes()
-    return EmulatorConfig(
+    coupling = (TwinCoupling(axes=tuple((a, rig.axis(a)) for a in axes), drive=rig.drive, seed=seed)
+                if twin else None)
+    return EmulatorConfig(twin=coupling,
         protocol=rig.bus.protocol_version,
         servo_ids=tuple(rig.axis(a).id for a in axes),
         pressure_id=rig.pressure.id if rig.pressure.enabled else None,
@@ -573,6 +582,7 @@ def _serve(config: EmulatorConfig, conn) -> None:
     bus_free_at = 0.0
     outgoing: collections.deque = collections.deque()    # (due time, status packet), in bus order
     idle_timeout = 0.01 if bus.pressure is not None else 0.1
+    coupled = CoupledTwin(config.twin) if config.twin is not None else None
     try:
         while True:
             now = time.monotonic()
@@ -608,6 +618,10 @@ def _serve(config: EmulatorConfig, conn) -> None:
                     elif op == "poke":
                         bus.poke(*args)
                         result = None
+                    elif op == "twin_state":
+                        if coupled is None:
+                            raise ValueError("this emulator is not coupled to the twin")
+                        result = coupled.state
                     else:
                         raise ValueError(f"unknown emulator request {op!r}")
                     conn.send(("ok", result))
@@ -631,6 +645,12 @@ def _serve(config: EmulatorConfig, conn) -> None:
                         outgoing.append((t, reply))
                     bus_free_at = t
             bus.tick(now)
+            if coupled is not None:
+                for device in bus.devices.values():
+                    device.update(now)
+                ticks = {i: servo.value("present_position") for i, servo in bus.servos.items()}
+                pressure = bus.pressure.pressure_pa if bus.pressure is not None else P_ATM_PA
+                coupled.advance(now, ticks, pressure)
     finally:
         os.close(master)
         os.close(slave)
@@ -736,6 +756,10 @@ class EmulatorProcess:
     def poke(self, dxl_id: int, register: str, value: int) -> None:
         """Set a register directly (no history, no checks): a power-on state or a mis-set servo."""
         self._call("poke", dxl_id, register, value)
+
+    def twin_state(self):
+        """The coupled twin's latest :class:`~mammobot_oc.twin.TwinState` (``twin=`` configured)."""
+        return self._call("twin_state")
 
     def __enter__(self):
         if self._process is None:

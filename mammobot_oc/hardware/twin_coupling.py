@@ -1,0 +1,64 @@
+"""Couple the bus emulator to the digital twin: servo motion on the emulated bus moves the twin.
+
+Inside the emulator's process, every ``step_s`` of wall-clock time the present positions of the
+emulated servos (mapped to output angles with each axis's ``direction`` and ``zero_offset``) and the
+pressure device's present pressure (absolute, converted to the twin's gauge pressure) are held for
+one twin step. So a program driving the rig through ``dynamixel-sdk`` and the emulator moves the
+simulated robot as it would move the real one; the twin's state is read back through
+:meth:`~.emulator.EmulatorProcess.twin_state`. The twin (and CasADi) is imported only when a
+coupling is configured.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from ..params import P_ATM_PA, DriveParams
+from .config import ServoAxisConfig
+
+__all__ = ["TwinCoupling", "CoupledTwin"]
+
+
+@dataclasses.dataclass(frozen=True)
+class TwinCoupling:
+    """Which emulated servo is which twin axis, the drive ratios, the twin's seed and step."""
+
+    axes: tuple[tuple[str, ServoAxisConfig], ...]
+    drive: DriveParams = dataclasses.field(default_factory=DriveParams)
+    seed: int = 0
+    step_s: float = 0.05
+
+    def __post_init__(self):
+        if not self.step_s > 0:
+            raise ValueError(f"TwinCoupling.step_s must be positive, got {self.step_s!r}")
+        names = [name for name, _ in self.axes]
+        if not set(names) <= {"insert", "tendon", "channel", "roll"}:
+            raise ValueError(f"TwinCoupling axes must be insert/tendon/channel/roll, got {names}")
+
+
+class CoupledTwin:
+    """The twin stepped from the emulator's device states (runs in the emulator's process)."""
+
+    def __init__(self, coupling: TwinCoupling):
+        from ..twin import ActuatorPositions, Twin, load_twin_params
+        self.coupling = coupling
+        self._positions = ActuatorPositions
+        self.twin = Twin(load_twin_params().replace(drive=coupling.drive), seed=coupling.seed)
+        self.state = self.twin.reset()
+        self._t = None
+
+    def advance(self, now: float, ticks_by_id: dict[int, int], pressure_abs: float) -> None:
+        """Step the twin if ``step_s`` has passed since the last step."""
+        if self._t is None:
+            self._t = now
+            return
+        dt = now - self._t
+        if dt < self.coupling.step_s:
+            return
+        angles = {"insert": 0.0, "tendon": 0.0, "channel": 0.0, "roll": 0.0}
+        for name, axis in self.coupling.axes:
+            angles[name] = axis.from_ticks(ticks_by_id[axis.id])
+        # a stall of the emulator's process is not simulated time: cap the step
+        dt = min(dt, 4 * self.coupling.step_s)
+        self.state = self.twin.step(self._positions(**angles), pressure=pressure_abs - P_ATM_PA, dt=dt)
+        self._t = now
