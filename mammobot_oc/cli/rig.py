@@ -41,6 +41,7 @@ def register(sub) -> None:
     e = rig_sub.add_parser("emulate", help="run the bus emulator for the configuration; print its port")
     e.add_argument("--config", default=str(DEFAULT_RIG_FILE))
     e.add_argument("--wire-time", action="store_true", help="charge real wire time at bus.baud")
+    e.add_argument("--twin", action="store_true", help="servo motion moves the digital twin")
     e.set_defaults(func=run_emulate)
 
 
@@ -83,7 +84,7 @@ def run_teleop_cli(args) -> int:
 
 def run_emulate(args) -> int:
     rig = load_rig_config(args.config)
-    with EmulatorProcess(emulator_config_for(rig, wire_time=args.wire_time)) as emu:
+    with EmulatorProcess(emulator_config_for(rig, wire_time=args.wire_time, twin=args.twin)) as emu:
         print(emu.port, flush=True)
         with contextlib.suppress(KeyboardInterrupt):
             while emu.alive:

@@ -119,9 +119,11 @@ class CycleExecutor(abc.ABC):
         with self._lock:
             if self.state == "closed":
                 return
-            if self.state != "faulted":
-                for failure in self._vent_and_torque_off():
-                    log.error("close: %s", failure)
+            # again after a safe stop too: a vent that failed then (bus cut) may get through now
+            failures = self._vent_and_torque_off()
+            for failure in failures:
+                log.error("close: %s", failure)
+            if not failures:
                 log.info("closed: pressure vented, torque off")
             self._close_backend()
             self.state = "closed"
