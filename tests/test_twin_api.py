@@ -231,3 +231,17 @@ def test_step_after_pose_holding_the_matching_angles_changes_nothing(params):
     np.testing.assert_allclose(b.catheter_length, a.catheter_length, rtol=1e-12)
     np.testing.assert_allclose(b.sheath_length, a.sheath_length, rtol=1e-12)
     np.testing.assert_allclose(b.catheter_tip, a.catheter_tip, atol=1e-12)
+
+
+@pytest.mark.parametrize("length, sheath", [(0.03, 0.03), (0.06, 0.06), (0.06, 0.05),
+                                            (0.1, 0.06), (0.06, 0.08)])
+def test_centreline_nodes_are_distinct_and_span_the_length(params, length, sheath):
+    twin = Twin(params)
+    twin.reset()
+    st = twin.pose(length, 2e-3, 20e3, sheath_length=sheath)
+    steps = np.diff(st.catheter_arclength)
+    # no empty segment whatever the jumps: every step is at least a third of the mean step
+    assert steps.min() > (length / len(steps)) / 3.0
+    np.testing.assert_allclose(st.catheter_arclength[-1], length, rtol=1e-12)
+    seg = np.linalg.norm(np.diff(st.catheter_centreline, axis=0), axis=1)
+    np.testing.assert_allclose(seg, steps, rtol=1e-3)      # chords of short arcs (kappa h < 0.05)

@@ -73,8 +73,8 @@ source:
     catheter:
       r_c: 0.6 mm
       t: 0.1 mm
-      EI_proximal: 0.0032 N m^2
-      EI_notched: 0.0002 N m^2
+      EI_proximal: 0.0025 N m^2
+      EI_notched: 0.0003 N m^2
       notch_length: 40 mm
       lever_notched: 0.725 mm
       lever_proximal: 0.375 mm

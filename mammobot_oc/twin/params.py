@@ -37,10 +37,10 @@ class CatheterParams(ParamSet):
     t: float = param(0.1e-3, "m", "tube wall thickness (1.2 mm OD, 1.0 mm ID)", bounds=(0.0, 0.01),
                      open_lower=True, source="assumption: Table I's 0.52 mm leaves no lumen",
                      edge_unit="mm")
-    EI_proximal: float = param(3.2e-3, "N m^2", "bending stiffness of the plain proximal tube",
+    EI_proximal: float = param(2.5e-3, "N m^2", "bending stiffness of the plain proximal tube",
                                bounds=(0.0, 1.0), open_lower=True,
-                               source="E pi (r_c^4 - r_i^4)/4 with E = 60 GPa; PHYSICS 2e-3..5e-3")
-    EI_notched: float = param(2.0e-4, "N m^2", "effective bending stiffness of the notched section",
+                               source="E pi (r_c^4 - r_i^4)/4 with E = 47 GPa; PHYSICS 2e-3..5e-3")
+    EI_notched: float = param(3.0e-4, "N m^2", "effective bending stiffness of the notched section",
                               bounds=(0.0, 1.0), open_lower=True,
                               source="assumption inside PHYSICS 3e-5..6e-4")
     notch_length: float = param(40e-3, "m", "length of the notched distal section",

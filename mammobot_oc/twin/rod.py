@@ -33,7 +33,8 @@ of the tendon's length with the drive's displacement ``delta``::
 and the tendon cannot push: ``T_p >= 0``, ``c <= 0``, ``T_p c = 0``. The residual is ``K_ref c``
 (N); a Newton step that would make ``T_p`` negative is replaced by ``T_p = 0`` and a step in the base
 moment alone, so a slack tendon is found exactly (converged when ``T_p = 0`` and ``c <= 0``). The rod is split into three segments at the stiffness
-step (``L - notch_length``) and at the end of the sheath, so no RK4 step straddles a jump.
+step (``L - notch_length``) and at the end of the sheath, so no RK4 step straddles a jump (when a
+jump is absent, its segment halves the longer one instead: no segment is ever empty).
 
 Shooting has two unknowns, the base moment ``m0 = M_w(0)`` and ``T_p``; the tip condition is
 ``M_w(L) = M_tip`` (moment of the sheath overhang's weight). One Function does a fixed number of
@@ -70,6 +71,32 @@ def sheath_moment_inverse(moment, EI, M_c, EI_m, iterations=_INVERSION_ITERATION
     return u
 
 
+#: A jump closer than this (m) to an end of the rod, or to the other jump, is not a jump of its own.
+_JUMP_EPS = 1e-9
+
+
+def _segment_bounds(a, b, L):
+    """Inner bounds of the three segments: at the jumps ``a`` (stiffness) and ``b`` (sheath end).
+
+    A jump at an end of the rod (or on the other jump) is no jump; its share of the steps goes to
+    halving the longer remaining segment (or thirds when there is no jump), so that no segment is
+    empty and every node is distinct. Segment properties are taken at midpoints, so an extra split
+    inside a uniform stretch changes nothing but the step size.
+    """
+    valid_a = ca.logic_and(a > _JUMP_EPS, a < L - _JUMP_EPS)
+    valid_b = ca.logic_and(ca.logic_and(b > _JUMP_EPS, b < L - _JUMP_EPS),
+                           ca.fabs(b - a) > _JUMP_EPS)
+    c = ca.if_else(valid_a, a, b)                       # the one jump when there is one
+    upper_longer = L - c > c
+    one_1 = ca.if_else(upper_longer, c, 0.5 * c)
+    one_2 = ca.if_else(upper_longer, 0.5 * (c + L), c)
+    both = ca.logic_and(valid_a, valid_b)
+    single = ca.logic_or(valid_a, valid_b)
+    b1 = ca.if_else(both, ca.fmin(a, b), ca.if_else(single, one_1, L / 3.0))
+    b2 = ca.if_else(both, ca.fmax(a, b), ca.if_else(single, one_2, 2.0 * L / 3.0))
+    return b1, b2
+
+
 def _softplus(x):
     return ca.fmax(x, 0.0) + ca.log1p(ca.exp(-ca.fabs(x)))
 
@@ -97,7 +124,7 @@ def build_planar_rod(n_steps: int, iterations: int = 3) -> dict[str, ca.Function
     L = q["L"]
     step_at = ca.fmin(ca.fmax(L - q["notch_length"], 0.0), L)
     sheath_end = ca.fmin(ca.fmax(q["l_sheath"], 0.0), L)
-    b1, b2 = ca.fmin(step_at, sheath_end), ca.fmax(step_at, sheath_end)
+    b1, b2 = _segment_bounds(step_at, sheath_end, L)
     bounds = [0.0, b1, b2, L]
     F_tip_x = q["g_x"] * q["w_s"] * q["h_over"]
     F_tip_y = q["g_y"] * q["w_s"] * q["h_over"]

@@ -3,8 +3,8 @@
 catheter:
   r_c: 0.6 mm               # paper Table I
   t: 0.1 mm                 # assumption: 1.2 mm OD / 1.0 mm ID NiTi tube (Table I's 0.52 mm leaves no lumen)
-  EI_proximal: 3.2e-3 N m^2 # E pi (r_c^4 - r_i^4)/4 with E = 60 GPa (PHYSICS: 2e-3..5e-3)
-  EI_notched: 2.0e-4 N m^2  # assumption inside PHYSICS's 3e-5..6e-4 (laser-notched section)
+  EI_proximal: 2.5e-3 N m^2 # E pi (r_c^4 - r_i^4)/4 with E = 47 GPa (PHYSICS: 2e-3..5e-3, E 40-75 GPa)
+  EI_notched: 3.0e-4 N m^2  # assumption inside PHYSICS's 3e-5..6e-4 (laser-notched section)
   notch_length: 40 mm       # assumption: notched distal length
   lever_notched: 0.725 mm   # r_i - r_t = 0.375 mm plus a 0.35 mm neutral-axis shift (PHYSICS 0.65-0.8)
   lever_proximal: 0.375 mm  # r_i - r_t: plain tube, neutral axis on the centreline
