@@ -67,7 +67,7 @@ source:
   generator: datasets/curvature_sweep/generate.py
   command: .venv/bin/python datasets/curvature_sweep/generate.py
   seed: 1
-  twin_version: '1.0'
+  twin_version: '1.1'
   tip_noise_sd: 0.2 mm per axis
   twin_params:
     catheter:

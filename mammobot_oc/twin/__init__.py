@@ -25,7 +25,7 @@ from .plant import MIN_ROD_LENGTH, RodSolution, Twin, TwinSolverError, rod_funct
 from .state import ActuatorPositions, TwinState
 
 #: Version of the twin's physics, written into generated datasets.
-TWIN_VERSION = "1.0"
+TWIN_VERSION = "1.1"
 
 __all__ = ["Twin", "TwinState", "ActuatorPositions", "TwinParams", "CatheterParams",
            "TendonParams", "SheathParams", "AxialParams", "MountParams", "NumericsParams",
