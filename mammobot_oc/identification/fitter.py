@@ -52,6 +52,8 @@ START_RANGES: dict[str, tuple[float, float]] = {
     "E_t": (1e5, 3e11), "E_c": (1e5, 3e11), "EI_c": (1e-7, 1e-2), "r_o": (1e-5, 5e-3)}
 
 _METHODS = ("lm", "ipopt")
+#: a cost change below this fraction of the cost is rounding (double precision)
+_RELATIVE_EPS = 1e-16
 _RESIDUALS = ("curvature", "tip")
 
 
@@ -305,6 +307,10 @@ def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOption
         z_new = np.clip(z + step, lo, hi)
         s = z_new - z
         predicted = -(g @ s + 0.5 * s @ H @ s)
+        if 0.0 <= predicted <= _RELATIVE_EPS * cost:
+            # the model promises less than rounding can show: the optimum, to machine precision
+            message, converged = "predicted decrease below machine precision", True
+            break
         cost_new, g_new, H_new = _normal(problem, z_new, p_ref, data, w)
         evaluations += 1
         if math.isfinite(cost_new) and cost_new <= cost and predicted > 0.0:
