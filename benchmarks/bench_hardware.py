@@ -82,7 +82,7 @@ def main() -> None:
     args = parser.parse_args()
     print(f"one cycle's command + read-back round trip, {args.n} samples each (ms); "
           f"load average at start {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    print(f"{'protocol':>8} {'baud':>8} {'wire B':>6} {'ideal':>7} {'median':>7} {'p95':>7} "
+    print(f"{'protocol':>8} {'baud':>8} {'wire B':>6} {'ideal':>7} {'min':>7} {'median':>7} {'p95':>7} "
           f"{'base med':>8} {'base p95':>8} {'med/ideal':>9} {'med/base':>8}")
     for protocol in (1, 2):
         for baud in (57600, 1_000_000):
@@ -92,7 +92,7 @@ def main() -> None:
             base = measure(protocol, baud, False, args.n) * 1e3
             med, p95 = np.median(timed), np.percentile(timed, 95)
             bmed, bp95 = np.median(base), np.percentile(base, 95)
-            print(f"{protocol:>8} {baud:>8} {nbytes:>6} {ideal:7.2f} {med:7.2f} {p95:7.2f} "
+            print(f"{protocol:>8} {baud:>8} {nbytes:>6} {ideal:7.2f} {timed.min():7.2f} {med:7.2f} {p95:7.2f} "
                   f"{bmed:8.2f} {bp95:8.2f} {med / ideal:9.2f} {med / bmed:8.2f}", flush=True)
     print("ideal: wire time of the bytes alone; base: same traffic, emulator answering at once")
     print(f"load average at end {os.getloadavg()[0]:.2f} (the host busy-waits and the emulator "
