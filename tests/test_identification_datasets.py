@@ -121,8 +121,8 @@ def test_extra_column_described_in_metadata_is_carried(tmp_path):
     frame = _frame()
     frame["temperature_c"] = 21.0
     path = tmp_path / "extra.csv"
-    ds = save_curvature_dataset(frame, path, extra={"temperature_c": {"unit": "degC",
-                                                                     "description": "room"}})
+    ds = save_curvature_dataset(frame, path, robot=load_robot_params(warn=False),
+                                extra={"temperature_c": {"unit": "degC", "description": "room"}})
     assert "temperature_c" in ds.frame.columns
 
 
@@ -145,7 +145,7 @@ def test_missing_files_and_bad_metadata(saved, tmp_path):
     with pytest.raises(DatasetError, match=r"rig\.yaml: unknown key 'colour'"):
         load_curvature_dataset(saved)
     del meta["colour"]
-    meta["robot"] = {"r_c": "0.6 kPa"}
+    meta["robot"]["r_c"] = "0.6 kPa"
     meta_path.write_text(yaml.safe_dump(meta))
     with pytest.raises(DatasetError, match=r"rig\.yaml: robot: r_c"):
         load_curvature_dataset(saved)
@@ -156,3 +156,13 @@ def test_tip_columns_come_in_pairs(tmp_path):
     frame["tip_x_mm"] = 1.0
     with pytest.raises(DatasetError, match=r"'tip_x_mm' needs its partner 'tip_y_mm'"):
         save_curvature_dataset(frame, tmp_path / "tip.csv")
+
+
+def test_missing_geometry_warns_and_uses_table_1(tmp_path):
+    from mammobot_oc.params import ParamWarning
+    path = tmp_path / "nogeom.csv"
+    with pytest.warns(ParamWarning):
+        save_curvature_dataset(_frame(), path, robot={"r_c": "0.6 mm"})
+    with pytest.warns(ParamWarning, match=r"nogeom\.yaml: robot: no t, r_s, r_t, r_o; using Table I"):
+        ds = load_curvature_dataset(path)
+    assert ds.robot.r_s == load_robot_params(warn=False).r_s

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
@@ -22,9 +23,9 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from ..params import ParamError, RobotParams, load_yaml_mapping
+from ..params import ParamError, ParamWarning, RobotParams, load_yaml_mapping
 
-__all__ = ["SCHEMA", "COLUMNS", "ColumnSpec", "DatasetError", "CurvatureDataset",
+__all__ = ["SCHEMA", "COLUMNS", "GEOMETRY_KEYS", "ColumnSpec", "DatasetError", "CurvatureDataset",
            "load_curvature_dataset", "save_curvature_dataset", "validate_curvature_frame",
            "curvature_metadata"]
 
@@ -328,8 +329,18 @@ class CurvatureDataset:
         return CurvatureDataset(frame, self.metadata, self.robot, self.path)
 
 
+#: The fixed geometry every model needs; a dataset that leaves one out gets Table I's, with a warning.
+GEOMETRY_KEYS = ("r_c", "t", "r_s", "r_t", "r_o")
+
+
 def _robot_from_metadata(meta: dict, source: str) -> RobotParams:
     robot = meta.get("robot", {}) or {}
+    if not isinstance(robot, dict):
+        raise DatasetError(f"{source}: robot: expected a mapping of RobotParams keys with units")
+    missing = [key for key in GEOMETRY_KEYS if key not in robot]
+    if missing:
+        warnings.warn(f"{source}: robot: no {', '.join(missing)}; using Table I's values for "
+                      f"them (write your catheter's geometry there)", ParamWarning, stacklevel=3)
     try:
         return RobotParams.from_dict(robot, source=f"{source}: robot", warn=False)
     except ParamError as exc:
