@@ -362,15 +362,18 @@ class SheathDetector(_Detector):
         # guess one radius behind the apex, then a circle fitted to the contour of the cap's
         # distal half (the apex alone is off the axis when the sheath is curved).
         guess = apex - radius * axis
-        rel = pts - guess
-        dist_c = np.hypot(rel[:, 0], rel[:, 1])
-        on_cap = (dist_c < 1.6 * radius) & (rel @ axis > 0.2 * radius)
         tip = guess
-        if np.count_nonzero(on_cap) >= 6:
+        for _ in range(2):     # a second pass re-selects the cap with the fitted circle, so the
+            rel = pts - tip    # result hardly depends on the first guess of the radius
+            dist_c = np.hypot(rel[:, 0], rel[:, 1])
+            on_cap = (dist_c < 1.6 * radius) & (rel @ axis > 0.2 * radius)
+            if np.count_nonzero(on_cap) < 6:
+                break
             fitted = _fit_circle(pts[on_cap], trim_px=1.0)
-            if fitted is not None and abs(fitted[1] - radius) < 0.5 * radius \
-                    and np.hypot(*(fitted[0] - guess)) < 0.6 * radius:
-                tip, radius = fitted
+            if fitted is None or abs(fitted[1] - radius) >= 0.5 * radius \
+                    or np.hypot(*(fitted[0] - guess)) >= 0.6 * radius:
+                break
+            tip, radius = fitted
         if not full:
             # the whole cap must lie inside the ROI, or the window clips it and the fit drifts
             margin = min(tip[0], tip[1], (x1 - x0) - 1 - tip[0], (y1 - y0) - 1 - tip[1])
