@@ -1,0 +1,207 @@
+"""Frame sources (recording and replay, image folders, live cameras' validation), the synthetic
+rig's determinism and ground truth, and the vision config file."""
+
+import numpy as np
+import pytest
+
+from mammobot_oc.vision import (CameraModel, CameraSource, ImageFolderSource, PAPER_BOARD,
+                                RecordingSource, RecordingWriter, RobotShape, StereoFrame,
+                                StereoTracker, SyntheticSource, SyntheticStereoRig, Tube,
+                                VisionFileError, arc_centreline, find_board, load_vision_config)
+from mammobot_oc.vision.config import DEFAULT_VISION_FILE, TrackerConfig
+from mammobot_oc.vision.sources import VIDEO_CODEC
+
+
+@pytest.fixture(scope="module")
+def config():
+    return load_vision_config()
+
+
+@pytest.fixture(scope="module")
+def rig(config):
+    return SyntheticStereoRig(config.rig, seed=3, scale=0.5)
+
+
+def _run(n):
+    out = []
+    for i in range(n):
+        length, kappa = 0.055 + 0.0004 * i, 6.0 + 0.5 * i
+        out.append(RobotShape(Tube(arc_centreline(length, kappa, -0.2), 0.6e-3),
+                              Tube(arc_centreline(length - 0.004, kappa, -0.2), 2.5e-3), 3e-3))
+    return out
+
+
+def _same(a, b) -> bool:
+    return (a.valid == b.valid and a.sheath_valid == b.sheath_valid and a.reason == b.reason
+            and np.array_equal(a.catheter_tip, b.catheter_tip, equal_nan=True)
+            and np.array_equal(a.sheath_tip, b.sheath_tip, equal_nan=True) and a.t == b.t)
+
+
+def test_replay_of_a_written_video_reproduces_the_live_run(rig, config, tmp_path):
+    """Live: frames rendered and tracked as they come (one dropped); recorded with FFV1;
+    replayed through the same tracker code: identical images and identical observations."""
+    live_tracker = StereoTracker(rig.true_calibration(), rig.true_registration(), config.tracker)
+    shapes = _run(8)
+    source = SyntheticSource(lambda item: rig.render(item[1], t=item[0] / 120.0),
+                             enumerate(shapes))
+    live_frames, live_obs = [], []
+    with RecordingWriter(tmp_path / "run", fps=120.0) as writer:
+        for frame in source:
+            if frame.index == 4:                                   # a dropped right image
+                frame = StereoFrame(frame.t, frame.left, None, frame.index)
+            live_obs.append(live_tracker.track(frame))
+            live_frames.append(frame)
+            writer.write(frame)
+    assert sum(o.valid for o in live_obs) == 7 and "dropped" in live_obs[4].reason
+    replay_tracker = StereoTracker(rig.true_calibration(), rig.true_registration(),
+                                   config.tracker)
+    with RecordingSource(tmp_path / "run") as replay:
+        assert len(replay) == 8
+        replayed = list(replay)
+    for live, back in zip(live_frames, replayed):
+        assert back.index == live.index and back.t == live.t
+        for a, b in ((live.left, back.left), (live.right, back.right)):
+            assert (a is None and b is None) or np.array_equal(a, b)      # lossless
+    replay_obs = [replay_tracker.track(f) for f in replayed]
+    assert all(_same(a, b) for a, b in zip(live_obs, replay_obs))
+
+
+def test_lossy_video_would_not_be_exact(rig, tmp_path):
+    # why the recorder uses FFV1: MJPG changes the pixels (so replay could differ from live)
+    frame = rig.render(_run(1)[0])
+    with RecordingWriter(tmp_path / "mjpg", codec="MJPG") as writer:
+        writer.write(frame)
+    with RecordingSource(tmp_path / "mjpg") as replay:
+        back = replay.read()
+    assert not np.array_equal(back.left, frame.left)
+    assert VIDEO_CODEC == "FFV1"
+
+
+def test_image_folder_round_trip_and_errors(rig, config, tmp_path):
+    frames = [rig.render(s, t=i / 120.0) for i, s in enumerate(_run(3))]
+    folder = ImageFolderSource.write(tmp_path / "imgs", frames)
+    with ImageFolderSource(folder) as source:
+        back = list(source)
+    assert len(back) == 3
+    for a, b in zip(frames, back):
+        assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
+    with pytest.raises(ValueError, match="cannot mark dropped frames"):
+        ImageFolderSource.write(tmp_path / "bad", [StereoFrame(0.0, frames[0].left, None, 0)])
+    (tmp_path / "half" / "left").mkdir(parents=True)
+    with pytest.raises(OSError, match="right/ is missing"):
+        ImageFolderSource(tmp_path / "half").open()
+    with pytest.raises(OSError, match="not a recording"):
+        RecordingSource(tmp_path / "half").open()
+
+
+def test_recording_writer_rejects_mismatched_frames(rig, tmp_path):
+    frame = rig.render(_run(1)[0])
+    with RecordingWriter(tmp_path / "rec") as writer:
+        writer.write(frame)
+        with pytest.raises(ValueError, match="left image is"):
+            writer.write(StereoFrame(1.0, frame.left[:100], frame.right, 1))
+    with pytest.raises(ValueError, match="fps"):
+        RecordingWriter(tmp_path / "x", fps=0.0)
+
+
+def test_camera_source_validates_arguments_and_reports_a_missing_device():
+    """No camera is attached here: this checks the argument validation and the error when the
+    device cannot be opened; resolution/frame-rate verification needs real hardware."""
+    for kwargs, message in (({"left_index": -1}, "left_index"),
+                            ({"left_index": 2, "right_index": 2}, "must differ"),
+                            ({"width": 0}, "width"), ({"height": 720.5}, "height"),
+                            ({"fps": 0.0}, "fps"), ({"fourcc": "MJPEG"}, "fourcc"),
+                            ({"right_index": True}, "right_index")):
+        with pytest.raises(ValueError, match=message):
+            CameraSource(**kwargs)
+    source = CameraSource(97, 98)          # constructing touches no device
+    with pytest.raises(RuntimeError, match="not open"):
+        source.read()
+    with pytest.raises(OSError, match="camera 97: cannot open the device"):
+        source.open()
+    source.close()
+
+
+def test_renderer_is_deterministic_and_its_truth_consistent(config):
+    shape = _run(1)[0]
+    a = SyntheticStereoRig(config.rig, seed=5, scale=0.25).render(shape)
+    b = SyntheticStereoRig(config.rig, seed=5, scale=0.25).render(shape)
+    c = SyntheticStereoRig(config.rig, seed=6, scale=0.25).render(shape)
+    assert np.array_equal(a.left, b.left) and np.array_equal(a.right, b.right)
+    assert not np.array_equal(a.left, c.left)
+    assert a.left.shape == (180, 320, 3)
+    rig = SyntheticStereoRig(config.rig, seed=5)
+    cal, reg = rig.true_calibration(), rig.true_registration()
+    # the registration maps the left camera's centre to its configured position, and the
+    # baseline is the distance between the configured camera positions (exact geometry)
+    np.testing.assert_allclose(reg.apply(np.zeros(3)), config.rig.left.position, atol=1e-15)
+    np.testing.assert_allclose(cal.baseline_m, np.linalg.norm(np.subtract(
+        config.rig.left.position, config.rig.right.position)), rtol=1e-12)
+
+
+def test_rendered_board_corners_are_where_the_truth_says(config):
+    rig = SyntheticStereoRig(config.rig, seed=2)
+    pose = rig.board_poses(PAPER_BOARD, 1, seed=4)[0]
+    frame = rig.render_board(PAPER_BOARD, pose)
+    true_left, true_right = rig.board_corners(PAPER_BOARD, pose)
+    found_left, _ = find_board(frame.left, PAPER_BOARD)
+    found_right, _ = find_board(frame.right, PAPER_BOARD)
+    for found, true in ((found_left, true_left), (found_right, true_right)):
+        if np.linalg.norm(found[0] - true[0]) > np.linalg.norm(found[-1] - true[0]):
+            found = found[::-1]                  # the board's 180 deg labelling ambiguity
+        # the render, its lens distortion and the detector agree to a tenth of a pixel
+        np.testing.assert_allclose(found, true, atol=0.1)
+
+
+def test_camera_model_scaling_and_normalisation():
+    cam = CameraModel.from_focal(1000.0, 1002.0, 641.0, 359.0, (-0.09, 0.06, 6e-4, -4e-4, 0.0))
+    pts = np.array([[0.05, -0.02, 0.25], [-0.1, 0.05, 0.3]])
+    half = cam.scaled(0.5)
+    # pixel centres at integers: a half-size image sees the point at (p + 0.5) / 2 - 0.5
+    np.testing.assert_allclose(half.project(pts), (cam.project(pts) + 0.5) / 2 - 0.5, atol=1e-9)
+    norm = cam.normalize(cam.project(pts))
+    np.testing.assert_allclose(norm, pts[:, :2] / pts[:, 2:], atol=1e-10)
+    with pytest.raises(ValueError, match="focal lengths must be positive"):
+        CameraModel.from_focal(-1.0, 1.0, 0.0, 0.0)
+
+
+def test_vision_config_file_and_its_errors(tmp_path):
+    cfg = load_vision_config()
+    assert cfg.rig.image_size == (1280, 720)
+    assert cfg.tracker == TrackerConfig()        # the shipped file states the defaults
+    text = DEFAULT_VISION_FILE.read_text()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(text.replace("  roi_px: 128", "  roi_px: 128\n  roi_size: 64"))
+    with pytest.raises(VisionFileError, match=r"bad.yaml: tracker: unknown key 'roi_size'"):
+        load_vision_config(bad)
+    bad.write_text(text.replace("noise_sigma: 2.0", "noise_sigma: lots"))
+    with pytest.raises(VisionFileError, match=r"imaging: noise_sigma: expected a number"):
+        load_vision_config(bad)
+    bad.write_text(text.replace("focal_px: [1010.0, 1007.0]", "focal_px: [1010.0]"))
+    with pytest.raises(VisionFileError, match=r"rig: left: focal_px: expected 2"):
+        load_vision_config(bad)
+    bad.write_text(text.replace("  gain: [0.85, 1.15]", "  gain: [1.15, 0.85]"))
+    with pytest.raises(VisionFileError, match=r"gain: expected \[min, max\]"):
+        load_vision_config(bad)
+    with pytest.raises(VisionFileError, match="cannot read"):
+        load_vision_config(tmp_path / "absent.yaml")
+    custom = tmp_path / "custom.yaml"
+    custom.write_text(text.replace("marker_length_mm: 3.0", "marker_length_mm: 4.5"))
+    np.testing.assert_allclose(load_vision_config(custom).tracker.marker_length, 4.5e-3,
+                               rtol=1e-12)
+
+
+def test_shape_from_a_state_like_object():
+    class State:                                   # any object with the twin's field names
+        catheter_centreline = arc_centreline(0.05, 10.0)
+        sheath_centreline = np.zeros((2, 3))       # retracted sheath: nothing to render
+        catheter_radius, sheath_radius, marker_length = 0.6e-3, 2.5e-3, 0.003
+    shape = RobotShape.from_state(State())
+    assert shape.sheath is None
+    np.testing.assert_allclose(shape.catheter_tip, State.catheter_centreline[-1], atol=0)
+    with pytest.raises(ValueError, match="lacks a field"):
+        RobotShape.from_state(object())
+    with pytest.raises(ValueError, match="N x 3"):
+        Tube(np.zeros((5, 2)), 1e-3)
+    with pytest.raises(ValueError, match="marker_length"):
+        RobotShape(Tube(arc_centreline(0.002, 0.0), 0.6e-3), None, 0.003)
