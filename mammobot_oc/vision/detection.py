@@ -325,7 +325,10 @@ class SheathDetector(_Detector):
                          or apex[1] > (y1 - y0) - 1 - e):
             return _invalid("the sheath tip is at the ROI border", window, full)
         # local refinement around the apex on the filled blob (holes from the marker removed)
-        half = self.half_roi
+        # the cap needs about three radii around the apex (the whole ROI when the radius is
+        # not known yet)
+        half = (self.half_roi if radius_px is None or not np.isfinite(radius_px)
+                else int(min(self.half_roi, 4.0 * radius_px + 6)))
         lx0, ly0 = int(max(apex[0] - half, 0)), int(max(apex[1] - half, 0))
         lx1, ly1 = int(min(apex[0] + half, x1 - x0)), int(min(apex[1] + half, y1 - y0))
         filled = np.zeros((ly1 - ly0, lx1 - lx0), np.uint8)
@@ -402,16 +405,20 @@ def _fit_circle(points: np.ndarray, trim_px: float | None = None):
 
 
 def _kasa(points: np.ndarray):
+    """Kasa's algebraic fit in closed form (centred sums, a 2 x 2 solve; Bullock's notes)."""
+    n = len(points)
     mean = points.mean(axis=0)
-    p = points - mean
-    A = np.column_stack([2.0 * p[:, 0], 2.0 * p[:, 1], np.ones(len(p))])
-    b = np.sum(p ** 2, axis=1)
-    AtA = A.T @ A                                   # normal equations: 3x3, cheap
-    if abs(np.linalg.det(AtA)) <= 1e-12 * np.trace(AtA) ** 3:   # collinear points
+    u = points[:, 0] - mean[0]
+    v = points[:, 1] - mean[1]
+    uu, vv = u @ u, v @ v
+    uv = u @ v
+    uu2, vv2 = u * u, v * v
+    bu = 0.5 * (u @ uu2 + u @ vv2)
+    bv = 0.5 * (v @ vv2 + v @ uu2)
+    det = uu * vv - uv * uv
+    if det <= 1e-12 * (uu + vv) ** 2:               # collinear points: no circle
         return None
-    sol = np.linalg.solve(AtA, A.T @ b)
-    centre = sol[:2]
-    r2 = sol[2] + centre @ centre
-    if r2 <= 0:
-        return None
-    return centre + mean, float(np.sqrt(r2))
+    uc = (bu * vv - bv * uv) / det
+    vc = (bv * uu - bu * uv) / det
+    r2 = uc * uc + vc * vc + (uu + vv) / n
+    return np.array([uc + mean[0], vc + mean[1]]), float(np.sqrt(r2))

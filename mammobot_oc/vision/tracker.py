@@ -261,9 +261,10 @@ def _marker_direction(cal: StereoCalibration, xl: np.ndarray, xr: np.ndarray,
     lam = 0.02
     A = np.zeros((3, 3))
     for x, rot, w in ((xl, np.eye(3), elongation[0]), (xr, cal.R.T, elongation[1])):
-        r1 = np.array([x[0, 0], x[0, 1], 1.0])
-        r2 = np.array([x[2, 0], x[2, 1], 1.0])
-        n = rot @ np.cross(r1, r2)
+        # normal of the plane through the rays of the centroid and of a point along the axis:
+        # (x0, y0, 1) x (x2, y2, 1)
+        n = rot @ np.array([x[0, 1] - x[2, 1], x[2, 0] - x[0, 0],
+                            x[0, 0] * x[2, 1] - x[0, 1] * x[2, 0]])
         norm = np.linalg.norm(n)
         if norm > 1e-12 and w > 0.2:       # a round blob has no axis to speak of
             n /= norm
