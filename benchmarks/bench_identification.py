@@ -6,7 +6,7 @@ For each model with free parameters, from the same start (the best screened mult
 and to the same optimum, it times
 
 - ours: the projected Levenberg-Marquardt loop on the CasADi Functions (AD Jacobian, Gauss-Newton
-  Hessian) that ``fit_model`` uses,
+  Hessian) that ``fit_model`` uses, as compiled chunks of iterations (``fused.py``),
 - baseline A: ``scipy.optimize.least_squares`` (trf, bounds) with a 2-point finite-difference
   Jacobian on the *same* CasADi residual Function (only the Jacobian differs),
 - baseline B: the same scipy call on residuals written with the numeric layer
@@ -14,7 +14,8 @@ and to the same optimum, it times
 - baseline C: as A, but with the residual Function compiled to C like ours (so that only the
   Jacobian and the solver differ, not the evaluation engine),
 
-checks that the optima agree to 1e-6 relative and prints median/p95 times and the ratios. It also
+checks that the optima agree to 1e-6 relative (and which has the lower cost), and prints median/p95
+times and the ratios. It also
 times the full default fit of all models (``fit_model`` with multi-start, without the k-fold
 cross-validation) and the full study (with it). Speed goals: all fits under 1 s in total, ours at
 least 10x faster than baseline A.
@@ -69,9 +70,9 @@ def main(argv=None) -> int:
     print(f"dataset {path} ({len(ds)} points); {args.repeats} repeats; times in ms")
     print(f"compiled C for ours: {compiler() is not None}")
     print(f"{'model':<8} {'ours med':>9} {'p95':>7} {'A med':>8} {'p95':>7} {'B med':>8} "
-          f"{'C med':>8} {'A/ours':>7} {'B/ours':>7} {'C/ours':>7} {'max rel diff':>12}  "
-          f"evals ours/A")
-    ratios, ratios_c, worst = [], [], 0.0
+          f"{'C med':>8} {'A/ours':>7} {'B/ours':>7} {'C/ours':>7} {'max rel diff':>12} "
+          f"{'cost gap':>10}  evals ours/A")
+    ratios, ratios_c, cost_gaps, worst = [], [], [], 0.0
     for label, free in JOBS:
         name = label.split("+")[0]
         model = _registered_model(name, ds.robot, free)
@@ -114,14 +115,21 @@ def main(argv=None) -> int:
         diff = max(float(np.max(np.abs(p_ref * np.exp(sol.x) / p_ours - 1)))
                    for sol in (sol_a, sol_b, sol_c))
         worst = max(worst, diff)
+        cost_of = lambda zz: float(problem.cost(zz, p_ref, data, w))  # noqa: E731
+        # >0: scipy's optimum has the higher cost (ours is the better minimiser)
+        cost_gap = max((cost_of(sol.x) - cost_of(ours.z)) / cost_of(ours.z)
+                       for sol in (sol_a, sol_b, sol_c))
+        cost_gaps.append(cost_gap)
         (mo, po), (ma, pa), (mb, _), (mc, _) = _fmt(t_ours), _fmt(t_a), _fmt(t_b), _fmt(t_c)
         ratios.append(ma / mo)
         ratios_c.append(mc / mo)
         print(f"{label:<8} {mo * 1e3:9.2f} {po * 1e3:7.2f} {ma * 1e3:8.2f} {pa * 1e3:7.2f} "
               f"{mb * 1e3:8.2f} {mc * 1e3:8.2f} {ma / mo:7.1f} {mb / mo:7.1f} {mc / mo:7.1f} "
-              f"{diff:12.2e}  {ours.evaluations}/{sol_a.nfev}")
+              f"{diff:12.2e} {cost_gap:+10.1e}  {ours.evaluations}/{sol_a.nfev}")
     print(f"same optimum: max relative parameter difference {worst:.2e} "
-          f"({'within' if worst <= 1e-6 else 'OUTSIDE'} 1e-6)")
+          f"({'within' if worst <= 1e-6 else 'OUTSIDE'} 1e-6); cost of the baselines' optima "
+          f"minus ours, relative: max {max(cost_gaps):+.1e}, min {min(cost_gaps):+.1e} "
+          f"(>= 0: ours is at least as low)")
     print(f"speed-up over baseline A (same residual Function, interpreted, FD Jacobian): min "
           f"{min(ratios):.1f}x, median {statistics.median(ratios):.1f}x (target >= 10x)")
     print(f"speed-up over baseline C (same residual Function compiled like ours, FD Jacobian): "

@@ -206,3 +206,33 @@ def test_compiled_and_interpreted_functions_agree(tmp_path):
     # condition number about 1e8), so the optima agree to about 1e-8: 1e-7 leaves a margin
     np.testing.assert_allclose(fast.values, slow.values, rtol=1e-7)
     assert problem.compiled in (True, False)   # False only on a machine without a C compiler
+
+
+@pytest.mark.parametrize("name", ["K2", "M2", "MC"])
+def test_fused_loop_takes_the_python_loops_decisions(tmp_path, name):
+    import casadi as ca
+
+    from mammobot_oc.identification.fitter import _bounds_and_reference, _levenberg_marquardt
+    free, truth = TRUTH[name]
+    ds = make_dataset(tmp_path, name, truth, free=free or None, noise=0.4, seed=11)
+    model = get_model(name, ds.robot, free=free or None)
+    problem = least_squares_problem(model, len(ds), "curvature", True)
+    if problem.fused() is None:
+        # the only legitimate reason for no fused loop: no C compiler, so the Python loop runs
+        from mammobot_oc.identification.compiled import compiler
+        assert compiler() is None
+        return
+    options = FitOptions()
+    data, w = ca.DM(_data_matrix(problem, ds)), ca.DM.ones(1, len(ds))
+    p_ref, lo, hi, _, _ = _bounds_and_reference(model, options)
+    z0 = np.log(np.array(truth) / p_ref) + 0.7
+    fused = _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options)
+    chunk, problem._fused = problem._fused, None          # force the Python loop
+    try:
+        loop = _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options)
+    finally:
+        problem._fused = chunk
+    assert (fused.iterations, fused.evaluations, fused.message) == \
+        (loop.iterations, loop.evaluations, loop.message)
+    # the same arithmetic in generated C and in numpy: the iterates differ by rounding only
+    np.testing.assert_allclose(fused.z, loop.z, rtol=1e-9, atol=1e-12)

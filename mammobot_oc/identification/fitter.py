@@ -6,8 +6,11 @@ construction, with box bounds ``log(bounds / p_ref)``. One CasADi Function per (
 residual kind), built once with ``model.forward.map(N)`` and cached, returns the weighted residuals
 ``r``, their Jacobian ``J = dr/dz`` (algorithmic differentiation), the cost ``1/2 r^T r``, the
 gradient ``J^T r`` and the Gauss-Newton Hessian ``J^T J``. A projected Levenberg-Marquardt loop
-(Marquardt's diagonal scaling, Nielsen's damping update) solves the 2-3 parameter problems in a
-few milliseconds; IPOPT through ``casadi.nlpsol`` is an option. Multi-start screens a seeded set
+(Marquardt's diagonal scaling, Nielsen's damping update, an active set on the bounds) solves the
+2-3 parameter problems in 0.4-2 ms at 1134 rows: with a C compiler the normal-equations Function
+and the loop itself are generated as C and compiled once (:mod:`.compiled`, :mod:`.fused`),
+without one the same loop runs in Python on interpreted Functions. IPOPT through
+``casadi.nlpsol`` is an option. Multi-start screens a seeded set
 of log-uniform candidates with one batched cost evaluation and refines the best few.
 
 Residuals are model minus data, in curvature (1/m, as Table II) or, with ``residual="tip"``, in
@@ -205,6 +208,16 @@ class LeastSquaresProblem:
         self._z, self._p_ref, self._data, self._w, self._cost_expr = z, p_ref, data, w, cost
         self._cost_batches: dict[int, ca.Function] = {}
         self._ipopt = None
+        self._fused: ca.Function | None | bool = False      # False: not built yet
+
+    def fused(self) -> ca.Function | None:
+        """The compiled chunk of Levenberg-Marquardt iterations (:mod:`.fused`), or ``None``."""
+        if self._fused is False:
+            self._fused = None
+            if self.compiled and len(self.model.free):
+                from .fused import fused_chunk
+                self._fused = fused_chunk(self, _RELATIVE_EPS)
+        return self._fused
 
     def cost_batch(self, k: int) -> ca.Function:
         """``cost`` mapped over ``k`` candidate columns of ``z`` (data and weights shared)."""
@@ -280,7 +293,11 @@ def _projected_gradient(z, g, lo, hi):
 
 
 def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOptions) -> _Local:
-    """Projected Levenberg-Marquardt in the scaled variables (Nielsen's damping update)."""
+    """Projected Levenberg-Marquardt in the scaled variables (Nielsen's damping update).
+
+    Runs as compiled chunks of iterations (:mod:`.fused`) when the problem has them, else as
+    this Python loop; both take the same decisions.
+    """
     z = np.clip(np.asarray(z0, float), lo, hi)
     cost, g, H = _normal(problem, z, p_ref, data, w)
     evaluations = 1
@@ -289,6 +306,10 @@ def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOption
     if not math.isfinite(cost):
         return _Local(z, cost, 0, evaluations, False, "cost not finite at the start", math.inf)
     gtol = options.gtol * max(cost, 1e-300)
+    chunk = problem.fused()
+    if chunk is not None:
+        return _levenberg_marquardt_fused(chunk, z, cost, g, H, p_ref, data, w, lo, hi, gtol,
+                                          options)
     mu = 1e-3 * max(float(np.max(np.diag(H))), 1e-300)
     nu = 2.0
     message, converged = "iteration limit", False
@@ -336,6 +357,22 @@ def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOption
             break
     pg = float(np.max(np.abs(_projected_gradient(z, g, lo, hi))))
     return _Local(z, cost, iteration, evaluations, converged, message, pg)
+
+
+def _levenberg_marquardt_fused(chunk, z, cost, g, H, p_ref, data, w, lo, hi, gtol, options):
+    from .fused import CHUNK, STOP_MESSAGES, initial_state, unpack
+    state = initial_state(z, cost, g, H)
+    tol = np.array([options.xtol, gtol])
+    out = unpack(state, z.size)
+    for _ in range(0, options.max_iter, CHUNK):
+        state = np.asarray(chunk(state, p_ref, data, w, lo, hi, tol)).ravel()
+        out = unpack(state, z.size)
+        if out["done"]:
+            break
+    code = int(out["code"])
+    pg = float(np.max(np.abs(_projected_gradient(out["z"], out["g"], lo, hi))))
+    return _Local(out["z"], out["cost"], int(out["iterations"]), int(out["evaluations"]),
+                  code > 0, STOP_MESSAGES.get(code, "iteration limit"), pg)
 
 
 def _ipopt(problem, z0, p_ref, data, w, lo, hi, options: FitOptions) -> _Local:
