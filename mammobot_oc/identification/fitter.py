@@ -479,19 +479,18 @@ def _verdict(names, values, stderr, corr, at_bound, rank_ok):
     return (summary, *notes), True
 
 
-def _determined_combination(names, values, J, sigma) -> str:
+def _determined_combination(names, values, J, cov_z) -> str:
     """The product of powers of the parameters that the data do determine, in words.
 
-    The best-determined direction of ``z = log p`` is the eigenvector ``v`` of ``J^T J`` with the
-    largest eigenvalue ``lambda``; scaled so that its largest exponent is 1, ``prod p_i^(v_i)`` is
-    known to the relative standard error ``sigma / (sqrt(lambda) max|v|)``.
+    The best-determined direction of ``z = log p`` is the eigenvector of ``J^T J`` with the
+    largest eigenvalue; scaled so that its largest exponent is 1 it gives ``c``, and
+    ``prod p_i^(c_i)`` is known to the relative standard error ``sqrt(c^T cov(z) c)``.
     """
-    eig, vecs = np.linalg.eigh(J.T @ J)
-    v = vecs[:, -1]
-    v = v / v[np.argmax(np.abs(v))]
-    value = float(np.prod(values ** v))
-    rel = sigma / math.sqrt(max(eig[-1], 1e-300))
-    terms = " ".join(f"{name}^{e:+.2f}" for name, e in zip(names, v) if abs(e) > 0.005)
+    _, vecs = np.linalg.eigh(J.T @ J)
+    c = vecs[:, -1] / vecs[np.argmax(np.abs(vecs[:, -1])), -1]
+    value = float(np.prod(values ** c))
+    rel = math.sqrt(max(float(c @ cov_z @ c), 0.0))
+    terms = " ".join(f"{name}^{e:+.2f}" for name, e in zip(names, c) if abs(e) > 0.005)
     return (f"what the data do determine is the combination {terms} = {value:.4g} (SI), to "
             f"{rel:.2%}")
 
@@ -569,7 +568,7 @@ def fit_model(model: Model | str, dataset: CurvatureDataset, options: FitOptions
                      for i in range(n_p))
     verdict, identifiable = _verdict(model.free, values, stderr, corr, at_bound, rank_ok)
     if not identifiable and n_p > 1 and math.isfinite(sigma):
-        verdict = verdict + (_determined_combination(model.free, values, J, sigma),)
+        verdict = verdict + (_determined_combination(model.free, values, J, cov_z),)
 
     curv_res = kappa - dataset.kappa
     tip_rmse_mm = math.nan
