@@ -162,7 +162,7 @@ class MarkerDetector(_Detector):
     def _search(self, image: np.ndarray, base_px: np.ndarray, predicted_px) -> Detection:
         cfg = self.config
         W, H = self.image_size
-        full = False
+        full = False          # a ROI search (the whole-frame search is the coarse stage)
         window = _window(predicted_px, self.half_roi, W, H)
         x0, y0, x1, y1 = window
         if x1 - x0 < 4 or y1 - y0 < 4:
@@ -180,11 +180,9 @@ class MarkerDetector(_Detector):
                    f"dark blobs of the wrong size (largest {big:.0f} px, expected "
                    f"{amin:.0f}-{amax:.0f} px)")
             return _invalid(why, window, full)
-        ok.sort(key=lambda i: -areas[i])
-        best = ok[0]
-        if not full:   # in the ROI, prefer the blob nearest the prediction
-            pc = np.asarray(predicted_px, float) - [x0, y0]
-            best = min(ok, key=lambda i: np.min(np.hypot(*(contours[i][:, 0, :] - pc).T)))
+        # in the ROI, prefer the blob nearest the prediction
+        pc = np.asarray(predicted_px, float) - [x0, y0]
+        best = min(ok, key=lambda i: np.min(np.hypot(*(contours[i][:, 0, :] - pc).T)))
         others = [areas[i] for i in ok if i != best]
         second = max(others, default=0.0)
         if second >= 0.5 * areas[best]:
@@ -295,7 +293,7 @@ class SheathDetector(_Detector):
                 radius_px: float | None) -> Detection:
         cfg = self.config
         W, H = self.image_size
-        full = False
+        full = False          # a ROI search (the whole-frame search is the coarse stage)
         window = _window(predicted_px, self.half_roi, W, H)
         x0, y0, x1, y1 = window
         if x1 - x0 < 4 or y1 - y0 < 4:
@@ -307,7 +305,7 @@ class SheathDetector(_Detector):
         areas = [cv2.contourArea(c) + 0.5 * len(c) + 1.0 for c in contours]
         best = int(np.argmax(areas))
         s2 = self.scale ** 2
-        amin = cfg.sheath_area_px[0] * s2 * (1.0 if full else 0.25)  # a ROI holds part of it
+        amin = cfg.sheath_area_px[0] * s2 * 0.25        # a ROI holds only part of the sheath
         amax = cfg.sheath_area_px[1] * s2
         if not amin <= areas[best] <= amax:
             return _invalid(f"sheath blob of the wrong size ({areas[best]:.0f} px, expected "
@@ -321,8 +319,8 @@ class SheathDetector(_Detector):
         gx, gy = apex[0] + x0, apex[1] + y0
         if gx < e or gy < e or gx > W - 1 - e or gy > H - 1 - e:
             return _invalid("the sheath tip is at the image border (cut off)", window, full)
-        if not full and (apex[0] < e or apex[1] < e or apex[0] > (x1 - x0) - 1 - e
-                         or apex[1] > (y1 - y0) - 1 - e):
+        if (apex[0] < e or apex[1] < e or apex[0] > (x1 - x0) - 1 - e
+                or apex[1] > (y1 - y0) - 1 - e):
             return _invalid("the sheath tip is at the ROI border", window, full)
         # local refinement around the apex on the filled blob (holes from the marker removed)
         # the cap needs about three radii around the apex (the whole ROI when the radius is
@@ -341,22 +339,23 @@ class SheathDetector(_Detector):
         local, _ = cv2.findContours(filled, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if local:
             pts = max(local, key=len)[:, 0, :].astype(float) + [lx0, ly0]
-        a = apex - [lx0, ly0]
         if radius_px is not None and np.isfinite(radius_px):
             radius = float(radius_px)
         else:
+            a = apex - [lx0, ly0]
             dist = cv2.distanceTransform(filled, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
             r_win = int(max(4, 0.5 * half))
             wx0, wy0 = int(max(a[0] - r_win, 0)), int(max(a[1] - r_win, 0))
             radius = float(dist[wy0:int(a[1] + r_win) + 1, wx0:int(a[0] + r_win) + 1].max())
         if radius < 1.0:
             return _invalid("the sheath is too thin to locate its tip", window, full)
-        cap = np.zeros_like(filled)
-        cv2.circle(cap, (int(round(a[0])), int(round(a[1]))), int(math.ceil(3.0 * radius)), 255, -1)
-        m = cv2.moments(cv2.bitwise_and(filled, cap), binaryImage=True)
-        if m["m00"] <= 0:
-            return _invalid("empty sheath cap region", window, full)
-        axis = a - np.array([m["m10"] / m["m00"], m["m01"] / m["m00"]])
+        # axis at the tip: from the centroid of the outline within three radii of the apex (the
+        # cap's arc and the two flanks behind it, symmetric about the axis) to the apex
+        rel = pts - apex
+        near = np.hypot(rel[:, 0], rel[:, 1]) < 3.0 * radius
+        if np.count_nonzero(near) < 6:
+            return _invalid("too little outline around the sheath tip", window, full)
+        axis = -rel[near].mean(axis=0)
         norm = float(np.hypot(*axis))
         if norm < 1e-6:
             return _invalid("the sheath's axis at the tip is undetermined", window, full)
@@ -377,11 +376,10 @@ class SheathDetector(_Detector):
                     or np.hypot(*(fitted[0] - guess)) >= 0.6 * radius:
                 break
             tip, radius = fitted
-        if not full:
-            # the whole cap must lie inside the ROI, or the window clips it and the fit drifts
-            margin = min(tip[0], tip[1], (x1 - x0) - 1 - tip[0], (y1 - y0) - 1 - tip[1])
-            if margin < 2.2 * radius:
-                return _invalid("the sheath tip is near the ROI border", window, full)
+        # the whole cap must lie inside the ROI, or the window clips it and the fit drifts
+        margin = min(tip[0], tip[1], (x1 - x0) - 1 - tip[0], (y1 - y0) - 1 - tip[1])
+        if margin < 2.2 * radius:
+            return _invalid("the sheath tip is near the ROI border", window, full)
         point = tip + [x0, y0]
         conf = float(min(1.0, areas[best] / (4.0 * amin))) if amin > 0 else 1.0
         if conf < cfg.min_confidence:
