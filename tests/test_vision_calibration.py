@@ -9,7 +9,8 @@ import pytest
 
 from mammobot_oc.cli import main as cli_main
 from mammobot_oc.vision import (PAPER_BOARD, CalibrationError, Checkerboard, ImageFolderSource,
-                                StereoCalibration, StereoCalibrator, SyntheticSource,
+                                RobotShape, StereoCalibration, StereoCalibrator, StereoTracker,
+                                SyntheticSource,
                                 SyntheticStereoRig, VisionFileError, capture_calibration_pairs,
                                 find_board, load_calibration_pairs, load_vision_config,
                                 normalize_corner_order)
@@ -59,15 +60,52 @@ def test_calibration_of_18_views_meets_the_issue_targets(rig, calibrated):
     print(calibrated.summary().splitlines()[1])
 
 
-def test_tip_accuracy_with_the_estimated_calibration(rig, calibrated, config, tmp_path):
-    study = synthetic_accuracy(rig, calibrated.calibration, config.tracker, n_register=15,
-                               n_test=40, seed=2)
+@pytest.fixture(scope="module")
+def study(rig, calibrated, config):
+    return synthetic_accuracy(rig, calibrated.calibration, config.tracker, n_register=15,
+                              n_test=40, seed=2)
+
+
+def test_tip_accuracy_with_the_estimated_calibration(study, tmp_path):
     print("\n" + study.summary())
     assert study.n_invalid == 0
     assert study.catheter.median_m < TIP_MEDIAN_TARGET_M
     # the registration from 15 tracked tips fits them to well under the target as well
     assert study.registration.rms_m < TIP_MEDIAN_TARGET_M
     assert plot_accuracy(study, tmp_path / "accuracy.png").stat().st_size > 0
+
+
+def test_tracking_the_rendered_twin_with_the_estimated_calibration(rig, calibrated, config,
+                                                                     study):
+    """The twin driven through growth, bending and roll; each state rendered at 1280x720 and
+    tracked with the estimated calibration and the registration fitted in the study."""
+    from mammobot_oc.twin import ActuatorPositions, Twin, load_twin_params
+    twin = Twin(load_twin_params(), seed=1)
+    twin.reset()
+    base = rig.true_registration().inverse().apply(np.zeros(3)) + 0.003   # a rough base hint
+    tracker = StereoTracker(calibrated.calibration, study.registration.transform, config.tracker,
+                            base_camera=base)
+    errors, sheath_errors, invalid = [], [], 0
+    for i in range(44):
+        state = twin.step(ActuatorPositions(insert=0.5 + 0.22 * i,
+                                            tendon=0.4 * (1 - np.cos(i / 7.0)),
+                                            channel=0.45 + 0.22 * i, roll=0.3 * np.sin(i / 6.0)),
+                          pressure=30e3, dt=0.5)
+        if state.catheter_length < 0.015:       # too short to leave the base housing's shadow
+            continue
+        obs = tracker.track(rig.render(RobotShape.from_state(state), t=state.t))
+        if not obs.valid:
+            invalid += 1
+            continue
+        errors.append(np.linalg.norm(obs.catheter_tip - state.catheter_tip))
+        if obs.sheath_valid:
+            sheath_errors.append(np.linalg.norm(obs.sheath_tip - state.sheath_tip))
+    e = np.array(errors) * 1e3
+    print(f"\ntwin states tracked: {e.size} valid, {invalid} invalid; catheter-tip error median "
+          f"{np.median(e):.3f} mm, p95 {np.percentile(e, 95):.3f} mm, max {e.max():.3f} mm; "
+          f"sheath-tip median {np.median(sheath_errors) * 1e3:.3f} mm")
+    assert invalid == 0 and e.size >= 30
+    assert np.median(errors) < TIP_MEDIAN_TARGET_M
 
 
 def test_calibration_figure(calibrated, tmp_path):
@@ -205,3 +243,18 @@ def _tiny_shape():
     from mammobot_oc.vision import RobotShape, Tube, arc_centreline
     # a short straight robot near the base: a frame with no board in it
     return RobotShape(Tube(arc_centreline(0.02, 0.0), 0.6e-3), None, 3e-3)
+
+
+def test_cli_synthetic_rig_reports_against_the_truth(tmp_path, capsys):
+    out, track = tmp_path / "syn.yaml", tmp_path / "track.png"
+    rc = cli_main(["calibrate", "--synthetic", "--views", "8", "--seed", "3", "--out", str(out),
+                   "--tracking-figure", str(track)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "against the synthetic rig's truth" in text and "baseline" in text
+    assert StereoCalibration.load(out).rms_px < RMS_TARGET_PX
+    assert track.stat().st_size > 0
+    folder = tmp_path / "empty"
+    folder.mkdir()
+    assert cli_main(["calibrate", "--folder", str(folder), "--out", str(out)]) == 1
+    assert "no calibration images" in capsys.readouterr().err
