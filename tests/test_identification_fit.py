@@ -236,3 +236,20 @@ def test_fused_loop_takes_the_python_loops_decisions(tmp_path, name):
         (loop.iterations, loop.evaluations, loop.message)
     # the same arithmetic in generated C and in numpy: the iterates differ by rounding only
     np.testing.assert_allclose(fused.z, loop.z, rtol=1e-9, atol=1e-12)
+
+
+def test_a_start_with_a_non_finite_cost_is_reported(tmp_path):
+    import casadi as ca
+
+    from mammobot_oc.identification.fitter import _bounds_and_reference, _levenberg_marquardt
+    ds = make_dataset(tmp_path, "MC", [3e-4, 4e10], noise=0.1)
+    model = get_model("MC", ds.robot)
+    options = FitOptions()
+    p_ref, lo, hi, _, _ = _bounds_and_reference(model, options)
+    for compiled in (True, False):
+        problem = least_squares_problem(model, len(ds), "curvature", compiled)
+        data = ca.DM(_data_matrix(problem, ds))
+        w = ca.DM.ones(1, len(ds))
+        w[0, 3] = float("nan")                  # one poisoned weight makes the cost NaN
+        local = _levenberg_marquardt(problem, np.zeros(2), p_ref, data, w, lo, hi, options)
+        assert (local.converged, local.message) == (False, "cost not finite at the start")

@@ -35,7 +35,7 @@ import numpy as np
 from scipy import stats
 
 from ..models import Model, get_model
-from ..models.geometry import cc_tip_function
+from ..models.geometry import cc_tip, cc_tip_function
 from ..params import RobotParams
 from .compiled import compile_function
 from .datasets import CurvatureDataset, DatasetError
@@ -57,6 +57,7 @@ START_RANGES: dict[str, tuple[float, float]] = {
 _METHODS = ("lm", "ipopt")
 #: a cost change below this fraction of the cost is rounding (double precision)
 _RELATIVE_EPS = 1e-16
+_NOT_FINITE_MESSAGE = "cost not finite at the start"
 _RESIDUALS = ("curvature", "tip")
 
 
@@ -191,9 +192,12 @@ class LeastSquaresProblem:
                                 ["cost"])
         self.residual_only = ca.Function(f"{model.name}_lsq_residual", [z, p_ref, data, w], [r],
                                          names_in, ["r"])
-        # the terms one Levenberg-Marquardt iteration needs, and nothing else
+        # the terms one Levenberg-Marquardt iteration needs, and nothing else: one row's
+        # contribution (its residual and Jacobian computed once), summed by a reducing map
+        point = self._normal_point(model, len(inputs), residual)
+        summed = point.map(n, [True, True, False, False], [True, True, True])
         self.normal_mx = ca.Function(f"{model.name}_lsq_normal_{residual}_{n}",
-                                     [z, p_ref, data, w], [cost, J.T @ r, J.T @ J], names_in,
+                                     [z, p_ref, data, w], summed(z, p_ref, data, w), names_in,
                                      ["cost", "g", "H"])
         self.residual_mx = self.residual_only
         # expanded to scalar graphs: about twice as fast to evaluate as the MX graphs of map
@@ -218,6 +222,23 @@ class LeastSquaresProblem:
                 from .fused import fused_chunk
                 self._fused = fused_chunk(self, _RELATIVE_EPS)
         return self._fused
+
+    @staticmethod
+    def _normal_point(model: Model, n_inputs: int, residual: str) -> ca.Function:
+        """``(z, p_ref, row, w) -> (1/2 r^T r, J^T r, J^T J)`` of one data row (scalar graph)."""
+        n_p = len(model.free)
+        z, p_ref = ca.SX.sym("z", n_p), ca.SX.sym("p_ref", n_p)
+        row = ca.SX.sym("row", n_inputs + (1 if residual == "curvature" else 2))
+        w = ca.SX.sym("w")
+        kappa = model.forward(*[row[i] for i in range(n_inputs)], p_ref * ca.exp(z))
+        if residual == "curvature":
+            r = w * (kappa - row[n_inputs])
+        else:
+            x, y, _ = cc_tip(row[0], kappa)
+            r = w * ca.vertcat(x - row[n_inputs], y - row[n_inputs + 1])
+        J = ca.jacobian(r, z)
+        return ca.Function(f"{model.name}_lsq_row", [z, p_ref, row, w],
+                           [0.5 * ca.dot(r, r), J.T @ r, J.T @ J])
 
     def cost_batch(self, k: int) -> ca.Function:
         """``cost`` mapped over ``k`` candidate columns of ``z`` (data and weights shared)."""
@@ -299,17 +320,16 @@ def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOption
     this Python loop; both take the same decisions.
     """
     z = np.clip(np.asarray(z0, float), lo, hi)
+    chunk = problem.fused()
+    if chunk is not None:
+        return _levenberg_marquardt_fused(chunk, z, p_ref, data, w, lo, hi, options)
     cost, g, H = _normal(problem, z, p_ref, data, w)
     evaluations = 1
     if z.size == 0:
         return _Local(z, cost, 0, evaluations, True, "no free parameters", 0.0)
     if not math.isfinite(cost):
-        return _Local(z, cost, 0, evaluations, False, "cost not finite at the start", math.inf)
+        return _Local(z, cost, 0, evaluations, False, _NOT_FINITE_MESSAGE, math.inf)
     gtol = options.gtol * max(cost, 1e-300)
-    chunk = problem.fused()
-    if chunk is not None:
-        return _levenberg_marquardt_fused(chunk, z, cost, g, H, p_ref, data, w, lo, hi, gtol,
-                                          options)
     mu = 1e-3 * max(float(np.max(np.diag(H))), 1e-300)
     nu = 2.0
     message, converged = "iteration limit", False
@@ -359,17 +379,19 @@ def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOption
     return _Local(z, cost, iteration, evaluations, converged, message, pg)
 
 
-def _levenberg_marquardt_fused(chunk, z, cost, g, H, p_ref, data, w, lo, hi, gtol, options):
-    from .fused import CHUNK, STOP_MESSAGES, initial_state, unpack
-    state = initial_state(z, cost, g, H)
-    tol = np.array([options.xtol, gtol])
-    out = unpack(state, z.size)
-    for _ in range(0, options.max_iter, CHUNK):
+def _levenberg_marquardt_fused(chunk, z, p_ref, data, w, lo, hi, options):
+    from .fused import CHUNK, NOT_FINITE, STOP_MESSAGES, initial_state, unpack
+    state = initial_state(z)
+    tol = np.array([options.xtol, options.gtol])
+    # the first chunk spends one of its calls on the start, so one more chunk may be needed
+    for _ in range(0, options.max_iter + CHUNK, CHUNK):
         state = np.asarray(chunk(state, p_ref, data, w, lo, hi, tol)).ravel()
         out = unpack(state, z.size)
-        if out["done"]:
+        if out["done"] or out["iterations"] >= options.max_iter:
             break
     code = int(out["code"])
+    if code == NOT_FINITE:
+        return _Local(out["z"], out["cost"], 0, 1, False, _NOT_FINITE_MESSAGE, math.inf)
     pg = float(np.max(np.abs(_projected_gradient(out["z"], out["g"], lo, hi))))
     return _Local(out["z"], out["cost"], int(out["iterations"]), int(out["evaluations"]),
                   code > 0, STOP_MESSAGES.get(code, "iteration limit"), pg)

@@ -18,18 +18,20 @@ import numpy as np
 
 from .compiled import compile_function
 
-__all__ = ["CHUNK", "STOP_MESSAGES", "fused_chunk", "initial_state", "unpack"]
+__all__ = ["CHUNK", "STOP_MESSAGES", "NOT_FINITE", "fused_chunk", "initial_state", "unpack"]
 
 #: Iterations per call of the compiled Function.
-CHUNK = 8
+CHUNK = 16
 
 #: Termination codes of the state's ``code`` entry.
 STOP_MESSAGES = {1: "step below xtol", 2: "zero residual",
                  3: "no further decrease (at optimum to machine precision)",
                  4: "predicted decrease below machine precision",
                  5: "projected gradient below gtol"}
+#: Code of a start where the cost is not finite (not converged).
+NOT_FINITE = 6
 
-_TAIL = ("mu", "nu", "done", "iterations", "evaluations", "code")
+_TAIL = ("mu", "nu", "done", "iterations", "evaluations", "code", "started", "gtol_abs")
 
 
 def _layout(n: int) -> dict[str, slice]:
@@ -42,10 +44,12 @@ def _layout(n: int) -> dict[str, slice]:
     return out
 
 
-def initial_state(z, cost, g, H) -> np.ndarray:
-    """The loop's state at the start (mu from Marquardt's 1e-3 max diag(H), nu = 2)."""
-    mu = 1e-3 * max(float(np.max(np.diag(H))), 1e-300)
-    return np.concatenate([z, [cost], g, H.ravel(order="F"), [mu, 2.0, 0.0, 0.0, 1.0, 0.0]])
+def initial_state(z) -> np.ndarray:
+    """The loop's state before its first call: only ``z`` (the first call evaluates the rest)."""
+    n = len(z)
+    state = np.zeros(_layout(n)["size"])
+    state[:n] = z
+    return state
 
 
 def unpack(state: np.ndarray, n: int) -> dict:
@@ -57,13 +61,35 @@ def unpack(state: np.ndarray, n: int) -> dict:
     return out
 
 
-def _iterate(problem, relative_eps: float) -> ca.Function:
+def _symbols(problem):
     n = len(problem.model.free)
     lay = _layout(n)
     state = ca.MX.sym("state", lay["size"])
-    p_ref, data, w = problem._p_ref, problem._data, problem._w
     lo, hi, tol = ca.MX.sym("lo", n), ca.MX.sym("hi", n), ca.MX.sym("tol", 2)
-    xtol, gtol = tol[0], tol[1]
+    return n, lay, [state, problem._p_ref, problem._data, problem._w, lo, hi, tol]
+
+
+_NAMES_IN = ["state", "p_ref", "data", "w", "lo", "hi", "tol"]
+
+
+def _start(problem) -> ca.Function:
+    """First call: cost, gradient and Hessian at z, Marquardt's mu = 1e-3 max diag(H), nu = 2."""
+    n, lay, args = _symbols(problem)
+    state, p_ref, data, w, _, _, tol = args
+    z = state[lay["z"]]
+    cost, g, H = problem.normal_mx(z, p_ref, data, w)
+    finite = ca.logic_and(cost == cost, ca.fabs(cost) < ca.inf)
+    mu = 1e-3 * ca.fmax(ca.mmax(ca.diag(H)), 1e-300)
+    nxt = ca.vertcat(z, cost, g, ca.vec(H), mu, 2.0, 1 - finite, 0.0, 1.0,
+                     ca.if_else(finite, 0, NOT_FINITE), 1.0, tol[1] * ca.fmax(cost, 1e-300))
+    return ca.Function(f"{problem.normal_mx.name()}_lm_start", args, [nxt], _NAMES_IN,
+                       ["next_state"])
+
+
+def _iterate(problem, relative_eps: float) -> ca.Function:
+    n, lay, args = _symbols(problem)
+    state, p_ref, data, w, lo, hi, tol = args
+    xtol, gtol = tol[0], state[lay["gtol_abs"]]
     z, cost, g = state[lay["z"]], state[lay["cost"]], state[lay["g"]]
     H = ca.reshape(state[lay["H"]], n, n)
     mu, nu = state[lay["mu"]], state[lay["nu"]]
@@ -104,10 +130,8 @@ def _iterate(problem, relative_eps: float) -> ca.Function:
     code = ca.if_else(code == 0, ca.if_else(ca.mmax(ca.fabs(pg)) <= gtol, 5, 0), code)
     z_next = ca.if_else(stop_pred, z, z_next)
     nxt = ca.vertcat(z_next, cost_next, g_next, ca.vec(H_next), mu_next, nu_next, code > 0,
-                     iterations + 1, evaluations + ca.if_else(stop_pred, 0, 1), code)
-    args = [state, p_ref, data, w, lo, hi, tol]
-    names = ["state", "p_ref", "data", "w", "lo", "hi", "tol"]
-    return ca.Function(f"{problem.normal_mx.name()}_lm", args, [nxt], names, ["next_state"])
+                     iterations + 1, evaluations + ca.if_else(stop_pred, 0, 1), code, 1.0, gtol)
+    return ca.Function(f"{problem.normal_mx.name()}_lm", args, [nxt], _NAMES_IN, ["next_state"])
 
 
 def fused_chunk(problem, relative_eps: float) -> ca.Function | None:
@@ -117,12 +141,15 @@ def fused_chunk(problem, relative_eps: float) -> ca.Function | None:
     symbols = [ca.MX.sym(iterate.name_in(i), iterate.sparsity_in(i)) for i in range(n_in)]
     keep = ca.Function(f"{iterate.name()}_keep", symbols, [symbols[0]], iterate.name_in(),
                        ["next_state"])
-    # index 0 -> iterate, otherwise (the loop has stopped) -> keep the state, without evaluating
-    step = ca.Function.conditional(f"{iterate.name()}_cond", [iterate], keep)
-    done_index = _layout(len(problem.model.free))["done"].start
+    # index 0 -> start, 1 -> iterate, otherwise (the loop has stopped) -> keep the state; only
+    # the chosen branch is evaluated
+    step = ca.Function.conditional(f"{iterate.name()}_cond", [_start(problem), iterate], keep)
+    lay = _layout(len(problem.model.free))
     state = symbols[0]
     for _ in range(CHUNK):
-        state = step(state[done_index], state, *symbols[1:])
+        started, done = state[lay["started"].start], state[lay["done"].start]
+        index = ca.if_else(started == 0, 0, ca.if_else(done == 0, 1, 2))
+        state = step(index, state, *symbols[1:])
     chunk = ca.Function(f"{iterate.name()}_chunk{CHUNK}", symbols, [state], iterate.name_in(),
                         ["next_state"])
     return compile_function(chunk)
