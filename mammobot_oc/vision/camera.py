@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 import yaml
 
+from ..params import ParamError, load_yaml_mapping
 from .board import Checkerboard
 
 __all__ = ["CameraModel", "StereoCalibration", "VisionFileError", "look_at"]
@@ -218,13 +219,10 @@ class StereoCalibration:
     @classmethod
     def load(cls, path: str | Path) -> "StereoCalibration":
         """Read a calibration written by :meth:`save`; errors name the file and the key."""
-        path = Path(path)
         try:
-            data = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise VisionFileError(f"{path}: cannot read: {exc.strerror or exc}") from None
-        except yaml.YAMLError as exc:
-            raise VisionFileError(f"{path}: not valid YAML: {exc}") from None
+            data = load_yaml_mapping(path)
+        except ParamError as exc:
+            raise VisionFileError(str(exc)) from None
         return cls.from_dict(data, source=str(path))
 
     @classmethod

@@ -15,8 +15,8 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from ..params import ParamError, load_yaml_mapping
 from .camera import CameraModel, VisionFileError, look_at
 
 __all__ = ["VirtualCamera", "Appearance", "Imaging", "SyntheticRigConfig", "TrackerConfig",
@@ -261,15 +261,12 @@ class VisionConfig:
 
 def load_vision_config(path: str | Path | None = None) -> VisionConfig:
     """Load vision settings from YAML (default: the shipped ``vision.yaml``)."""
-    source = str(path) if path is not None else "vision.yaml (shipped)"
+    file = Path(path) if path is not None else Path(str(DEFAULT_VISION_FILE))
     try:
-        text = Path(path).read_text() if path is not None else DEFAULT_VISION_FILE.read_text()
-    except OSError as exc:
-        raise VisionFileError(f"{source}: cannot read: {exc.strerror or exc}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise VisionFileError(f"{source}: not valid YAML: {exc}") from None
+        data = load_yaml_mapping(file)
+    except ParamError as exc:
+        raise VisionFileError(str(exc)) from None
+    source = str(file)
     d = _take(data, source, ("rig",), ("tracker",))
     return VisionConfig(SyntheticRigConfig.from_dict(d["rig"], f"{source}: rig"),
                         TrackerConfig.from_dict(d.get("tracker", {}), f"{source}: tracker"))

@@ -105,6 +105,34 @@ class _Detector:
         #: is still 2-3 px wide there
         self.decimation = max(1, int(round(2.0 * self.scale)))
 
+    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None,
+               small: np.ndarray | None = None, radius_px: float | None = None) -> Detection:
+        """Search the ROI around ``predicted_px``, or the whole frame if it is ``None``.
+
+        The whole-frame search runs on ``small`` (the image decimated by :attr:`decimation`,
+        computed here if not given) and refines in a ROI at full resolution. ``radius_px`` is
+        the sheath's expected radius in the image (the first guess of its cap fit; measured
+        with a distance transform if not given); the marker detector ignores it.
+        """
+        W, H = self.image_size
+        if predicted_px is None or not np.all(np.isfinite(predicted_px)):
+            if small is None:
+                small = decimate(image, self.decimation)
+            rough, reason = self.coarse(small, self.decimation, base_px)
+            if rough is None:
+                return _invalid(reason, (0, 0, W, H), True)
+            det = self._search(image, base_px, rough, radius_px)
+            return dataclasses.replace(det, full_frame=True, searched=(0, 0, W, H))
+        return self._search(image, base_px, predicted_px, radius_px)
+
+    def _roi(self, predicted_px) -> tuple[tuple[int, int, int, int], Detection | None]:
+        """The search window around a predicted pixel, or an invalid detection if it is out."""
+        W, H = self.image_size
+        window = _window(predicted_px, self.half_roi, W, H)
+        if window[2] - window[0] < 4 or window[3] - window[1] < 4:
+            return window, _invalid("the predicted position is outside the image", window, False)
+        return window, None
+
     def _touches(self, x, y, w, h, window, full) -> str:
         """Which edge a blob's bounding box touches: the image's (cut off) or the ROI's."""
         x0, y0, x1, y1 = window
@@ -121,7 +149,8 @@ class _Detector:
 class MarkerDetector(_Detector):
     """Finds the dark tip marker (brightness threshold, weighted centroid, distal end)."""
 
-    def coarse(self, small: np.ndarray, factor: int) -> tuple[np.ndarray | None, str]:
+    def coarse(self, small: np.ndarray, factor: int, base_px: np.ndarray
+               ) -> tuple[np.ndarray | None, str]:
         """Whole-frame search on the image decimated by ``factor``: the marker's rough pixel."""
         cfg = self.config
         channel = cv2.extractChannel(small, cfg.marker_channel)
@@ -141,32 +170,15 @@ class MarkerDetector(_Detector):
         centre = contours[ok[0]][:, 0, :].astype(float).mean(axis=0)
         return (centre + 0.5) * factor - 0.5, ""
 
-    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None,
-               small: np.ndarray | None = None) -> Detection:
-        """Search the ROI around ``predicted_px``, or the whole frame if it is ``None``.
-
-        The whole-frame search runs on ``small`` (the image decimated by :attr:`decimation`,
-        computed here if not given) and refines in a ROI at full resolution.
-        """
-        W, H = self.image_size
-        if predicted_px is None or not np.all(np.isfinite(predicted_px)):
-            if small is None:
-                small = decimate(image, self.decimation)
-            rough, reason = self.coarse(small, self.decimation)
-            if rough is None:
-                return _invalid(reason, (0, 0, W, H), True)
-            det = self._search(image, base_px, rough)
-            return dataclasses.replace(det, full_frame=True, searched=(0, 0, W, H))
-        return self._search(image, base_px, predicted_px)
-
-    def _search(self, image: np.ndarray, base_px: np.ndarray, predicted_px) -> Detection:
+    def _search(self, image: np.ndarray, base_px: np.ndarray, predicted_px,
+                radius_px: float | None = None) -> Detection:
         cfg = self.config
         W, H = self.image_size
         full = False          # a ROI search (the whole-frame search is the coarse stage)
-        window = _window(predicted_px, self.half_roi, W, H)
+        window, outside = self._roi(predicted_px)
+        if outside is not None:
+            return outside
         x0, y0, x1, y1 = window
-        if x1 - x0 < 4 or y1 - y0 < 4:
-            return _invalid("the predicted position is outside the image", window, full)
         channel = cv2.extractChannel(image[y0:y1, x0:x1], cfg.marker_channel)
         _, mask = cv2.threshold(channel, cfg.marker_threshold, 255, cv2.THRESH_BINARY_INV)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -271,33 +283,15 @@ class SheathDetector(_Detector):
         hi = (cfg.sheath_hue[1], 255, 255)
         return cv2.inRange(hsv, lo, hi)
 
-    def detect(self, image: np.ndarray, base_px: np.ndarray, predicted_px=None,
-               small: np.ndarray | None = None, radius_px: float | None = None) -> Detection:
-        """Search the ROI around ``predicted_px``, or the whole frame if it is ``None``.
-
-        ``radius_px`` is the sheath's expected radius in the image (a first guess for the cap
-        fit; measured with a distance transform if not given).
-        """
-        W, H = self.image_size
-        if predicted_px is None or not np.all(np.isfinite(predicted_px)):
-            if small is None:
-                small = decimate(image, self.decimation)
-            rough, reason = self.coarse(small, self.decimation, base_px)
-            if rough is None:
-                return _invalid(reason, (0, 0, W, H), True)
-            det = self._search(image, base_px, rough, radius_px)
-            return dataclasses.replace(det, full_frame=True, searched=(0, 0, W, H))
-        return self._search(image, base_px, predicted_px, radius_px)
-
     def _search(self, image: np.ndarray, base_px: np.ndarray, predicted_px,
                 radius_px: float | None) -> Detection:
         cfg = self.config
         W, H = self.image_size
         full = False          # a ROI search (the whole-frame search is the coarse stage)
-        window = _window(predicted_px, self.half_roi, W, H)
+        window, outside = self._roi(predicted_px)
+        if outside is not None:
+            return outside
         x0, y0, x1, y1 = window
-        if x1 - x0 < 4 or y1 - y0 < 4:
-            return _invalid("the predicted position is outside the image", window, full)
         mask = self._mask(image[y0:y1, x0:x1])
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not contours:

@@ -19,6 +19,15 @@ from .tracker import TrackResult  # noqa: E402
 __all__ = ["plot_calibration", "plot_tracking", "plot_accuracy"]
 
 
+def _save(fig, path: str | Path, dpi: int) -> Path:
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
+
+
 def plot_calibration(result: CalibrationResult, path: str | Path) -> Path:
     """Reprojection error per view (left and right bars) with the overall RMS."""
     cal = result.calibration
@@ -37,12 +46,7 @@ def plot_calibration(result: CalibrationResult, path: str | Path) -> Path:
         title += f"; {len(result.rejected)} rejected"
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, 120)
 
 
 def _draw(image: np.ndarray, marker, sheath, truth=None) -> np.ndarray:
@@ -103,12 +107,7 @@ def plot_tracking(frame: StereoFrame, result: TrackResult, path: str | Path,
     sstatus = (f"sheath tip {np.round(obs.sheath_tip * 1e3, 2)} mm" if obs.sheath_valid
                else f"sheath invalid: {obs.sheath_reason}")
     fig.suptitle(f"t = {obs.t:.3f} s; {status}; {sstatus}", fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path, 110)
 
 
 def plot_accuracy(study: AccuracyStudy, path: str | Path) -> Path:
@@ -130,9 +129,4 @@ def plot_accuracy(study: AccuracyStudy, path: str | Path) -> Path:
     bx.set_title(f"{cat.n} locations: RMS {cat.rms_m * 1e3:.3f} mm, p95 {cat.p95_m * 1e3:.3f} mm",
                  fontsize=9)
     bx.legend(fontsize=8)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, path, 120)

@@ -124,14 +124,14 @@ class StereoTracker:
         out = []
         for side, image in enumerate(images):
             pred = self._predicted[kind][side]
-            extra = {} if kind == "marker" else {"radius_px": self._sheath_radius_px(side)}
-            det = detector.detect(image, self._base_px[side], pred, **extra)
-            if not det.valid and pred is not None:     # lost in the ROI: re-acquire
-                pred = None
-            if pred is None and not det.full_frame:
-                if smalls[side] is None:               # one decimated copy for both targets
+            radius = None if kind == "marker" else self._sheath_radius_px(side)
+            det = None
+            if pred is not None:
+                det = detector.detect(image, self._base_px[side], pred, radius_px=radius)
+            if det is None or not det.valid:               # lost in the ROI: re-acquire
+                if smalls[side] is None:                   # one decimated copy for both targets
                     smalls[side] = decimate(image, detector.decimation)
-                det = detector.detect(image, self._base_px[side], None, smalls[side], **extra)
+                det = detector.detect(image, self._base_px[side], None, smalls[side], radius)
             self._predicted[kind][side] = det.point if det.valid else None
             out.append(det)
         return out
