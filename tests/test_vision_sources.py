@@ -171,18 +171,16 @@ def test_vision_config_file_and_its_errors(tmp_path):
     assert cfg.tracker == TrackerConfig()        # the shipped file states the defaults
     text = DEFAULT_VISION_FILE.read_text()
     bad = tmp_path / "bad.yaml"
-    bad.write_text(text.replace("  roi_px: 128", "  roi_px: 128\n  roi_size: 64"))
-    with pytest.raises(VisionFileError, match=r"bad.yaml: tracker: unknown key 'roi_size'"):
-        load_vision_config(bad)
-    bad.write_text(text.replace("noise_sigma: 2.0", "noise_sigma: lots"))
-    with pytest.raises(VisionFileError, match=r"imaging: noise_sigma: expected a number"):
-        load_vision_config(bad)
-    bad.write_text(text.replace("focal_px: [1010.0, 1007.0]", "focal_px: [1010.0]"))
-    with pytest.raises(VisionFileError, match=r"rig: left: focal_px: expected 2"):
-        load_vision_config(bad)
-    bad.write_text(text.replace("  gain: [0.85, 1.15]", "  gain: [1.15, 0.85]"))
-    with pytest.raises(VisionFileError, match=r"gain: expected \[min, max\]"):
-        load_vision_config(bad)
+    for old, replacement, message in (
+            ("  roi_px: 128", "  roi_px: 128\n  roi_size: 64",
+             r"bad.yaml: tracker: unknown key 'roi_size'"),
+            ("noise_sigma: 2.0", "noise_sigma: lots", r"imaging: noise_sigma: expected a number"),
+            ("focal_px: [1010.0, 1007.0]", "focal_px: [1010.0]", r"rig: left: focal_px: expected 2"),
+            ("  gain: [0.85, 1.15]", "  gain: [1.15, 0.85]", r"gain: expected \[min, max\]")):
+        assert old in text
+        bad.write_text(text.replace(old, replacement))
+        with pytest.raises(VisionFileError, match=message):
+            load_vision_config(bad)
     with pytest.raises(VisionFileError, match="cannot read"):
         load_vision_config(tmp_path / "absent.yaml")
     custom = tmp_path / "custom.yaml"
