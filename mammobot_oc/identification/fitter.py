@@ -188,8 +188,9 @@ class LeastSquaresProblem:
         self.evaluate = ca.Function(f"{model.name}_lsq", [z, p_ref, data, w],
                                     [r, J, cost, J.T @ r, J.T @ J, kappa], names_in,
                                     ["r", "J", "cost", "g", "H", "kappa"])
-        self.cost = ca.Function(f"{model.name}_lsq_cost", [z, p_ref, data, w], [cost], names_in,
-                                ["cost"])
+        self.cost = ca.Function(f"{model.name}_lsq_cost_{residual}_{n}", [z, p_ref, data, w],
+                                [cost], names_in, ["cost"])
+        self.cost_mx = self.cost
         self.residual_only = ca.Function(f"{model.name}_lsq_residual", [z, p_ref, data, w], [r],
                                          names_in, ["r"])
         # the terms one Levenberg-Marquardt iteration needs, and nothing else: one row's
@@ -243,7 +244,12 @@ class LeastSquaresProblem:
     def cost_batch(self, k: int) -> ca.Function:
         """``cost`` mapped over ``k`` candidate columns of ``z`` (data and weights shared)."""
         if k not in self._cost_batches:
-            self._cost_batches[k] = self.cost.map(k, [False, True, True, True], [False])
+            batch = self.cost_mx.map(k, [False, True, True, True], [False])
+            fast = compile_function(ca.Function(f"{self.cost_mx.name()}_batch{k}",
+                                                batch.mx_in(), [batch(*batch.mx_in())],
+                                                batch.name_in(), batch.name_out())) \
+                if self.compiled else None
+            self._cost_batches[k] = fast if fast is not None else batch.expand()
         return self._cost_batches[k]
 
     def ipopt(self) -> ca.Function:
@@ -554,6 +560,10 @@ def fit_model(model: Model | str, dataset: CurvatureDataset, options: FitOptions
     p_ref, lo, hi, slo, shi = _bounds_and_reference(model, options)
     n_p = p_ref.size
 
+    if options.method == "lm":
+        problem.fused()          # build (or load) the compiled Functions outside the timed solve
+    if n_p and options.multistart and options.candidates:
+        problem.cost_batch(options.candidates)
     t0 = time.perf_counter()
     best, evaluations, starts = _multistart(problem, p_ref, data, weights, lo, hi, slo, shi, options)
     elapsed = time.perf_counter() - t0
