@@ -187,6 +187,8 @@ class TrackerConfig:
 
     Brightness is measured on ``marker_channel`` (0 blue, 1 green, 2 red): the channel the
     coloured saline transmits best, so that the tinted sheath never looks as dark as the marker.
+    A pixel is dark below ``marker_threshold``, or below ``marker_relative_threshold`` times the
+    local background level where that is lower (dim or uneven light).
     The sheath is found by hue and saturation (OpenCV HSV, hue 0-180). Areas are in pixels at
     the full image size; the tracker scales them with the image. The temporal gate rejects a tip
     that jumps farther than the robot can move since the last accepted frame (``gate_window``
@@ -195,6 +197,7 @@ class TrackerConfig:
 
     marker_channel: int = 0
     marker_threshold: int = 72
+    marker_relative_threshold: float = 0.45
     marker_length: float = 0.003
     marker_area_px: tuple[float, float] = (8.0, 2500.0)
     sheath_hue: tuple[int, int] = (95, 130)
@@ -214,7 +217,8 @@ class TrackerConfig:
 
     @classmethod
     def from_dict(cls, data, source: str) -> "TrackerConfig":
-        keys = ("marker_channel", "marker_threshold", "marker_length_mm", "marker_area_px",
+        keys = ("marker_channel", "marker_threshold", "marker_relative_threshold",
+                "marker_length_mm", "marker_area_px",
                 "sheath_hue", "sheath_min_saturation", "sheath_min_value", "sheath_radius_mm",
                 "sheath_area_px", "roi_px", "epipolar_tolerance_px", "min_confidence",
                 "reference_width", "max_tip_speed_mm_s", "gate_margin_mm", "gate_window_s")
@@ -240,6 +244,10 @@ class TrackerConfig:
                                                   f"{source}: epipolar_tolerance_px", 0.01, 100.0)
         if "min_confidence" in d:
             kw["min_confidence"] = _number(d["min_confidence"], f"{source}: min_confidence", 0, 1)
+        if "marker_relative_threshold" in d:
+            kw["marker_relative_threshold"] = _number(d["marker_relative_threshold"],
+                                                      f"{source}: marker_relative_threshold",
+                                                      0.01, 1.0)
         if "max_tip_speed_mm_s" in d:
             kw["max_tip_speed"] = _number(d["max_tip_speed_mm_s"], f"{source}: max_tip_speed_mm_s",
                                           0.0, 1e5) * 1e-3

@@ -5,7 +5,8 @@ frame, and return a :class:`Detection` that says whether it is valid, why not, a
 confident it is. They never guess: an ambiguous, cut-off or implausible blob is invalid.
 
 - Marker (paper III-C, brightness thresholding): pixels darker than ``marker_threshold`` on the
-  chosen channel form blobs (``findContours``, which HARDWARE_NOTES measures far cheaper than
+  chosen channel (or than ``marker_relative_threshold`` times the background level, when the
+  light is dim or uneven) form blobs (``findContours``, which HARDWARE_NOTES measures far cheaper than
   ``connectedComponentsWithStats`` in OpenCV 5). The blob's centroid is the darkness-weighted
   centroid (weights ``threshold - value``), sub-pixel and unbiased at anti-aliased edges. Its
   distal end is the mean of the contour points farthest from the robot base's pixel.
@@ -149,12 +150,24 @@ class _Detector:
 class MarkerDetector(_Detector):
     """Finds the dark tip marker (brightness threshold, weighted centroid, distal end)."""
 
+    def _threshold(self, background: float) -> int:
+        """Brightness threshold: the configured one, lowered under dim light to a fraction of
+        the background level (the marker is a near-black surface, so it darkens with the rest)."""
+        cfg = self.config
+        return int(max(4, min(cfg.marker_threshold, cfg.marker_relative_threshold * background)))
+
     def coarse(self, small: np.ndarray, factor: int, base_px: np.ndarray
                ) -> tuple[np.ndarray | None, str]:
         """Whole-frame search on the image decimated by ``factor``: the marker's rough pixel."""
         cfg = self.config
         channel = cv2.extractChannel(small, cfg.marker_channel)
-        _, mask = cv2.threshold(channel, cfg.marker_threshold, 255, cv2.THRESH_BINARY_INV)
+        # the darkest part of the scene at a coarse scale (blocks of about 32 px) sets how dark
+        # "dark" is: under dim or uneven light the fixed threshold would take in the background
+        h, w = channel.shape
+        blocks = cv2.resize(channel, (max(1, w // 16), max(1, h // 16)),
+                            interpolation=cv2.INTER_AREA)
+        threshold = self._threshold(float(blocks.min()))
+        _, mask = cv2.threshold(channel, threshold, 255, cv2.THRESH_BINARY_INV)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         s2 = (self.scale / factor) ** 2
         amin, amax = cfg.marker_area_px[0] * s2, cfg.marker_area_px[1] * s2
@@ -180,7 +193,8 @@ class MarkerDetector(_Detector):
             return outside
         x0, y0, x1, y1 = window
         channel = cv2.extractChannel(image[y0:y1, x0:x1], cfg.marker_channel)
-        _, mask = cv2.threshold(channel, cfg.marker_threshold, 255, cv2.THRESH_BINARY_INV)
+        threshold = self._threshold(float(cv2.mean(channel)[0]))
+        _, mask = cv2.threshold(channel, threshold, 255, cv2.THRESH_BINARY_INV)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         s2 = self.scale ** 2
         amin, amax = cfg.marker_area_px[0] * s2, cfg.marker_area_px[1] * s2
@@ -213,11 +227,11 @@ class MarkerDetector(_Detector):
         blob = np.zeros((by1 - by0, bx1 - bx0), np.uint8)
         cv2.drawContours(blob, [cnt], -1, 255, -1, offset=(-bx0, -by0))
         blob = cv2.dilate(blob, None)
-        darkness = cv2.subtract(np.full_like(blob, cfg.marker_threshold), channel[by0:by1, bx0:bx1])
+        darkness = cv2.subtract(np.full_like(blob, threshold), channel[by0:by1, bx0:bx1])
         # weights saturate a third of the way below the threshold: interior pixels weigh the
         # same however dark (a tinted sheath over part of the marker must not pull the centroid),
         # and only the anti-aliased edge pixels weigh less, which makes the centroid sub-pixel
-        cap = max(1, cfg.marker_threshold // 3)
+        cap = max(1, threshold // 3)
         weight = cv2.bitwise_and(cv2.min(darkness, np.full_like(blob, cap)), blob)
         m = cv2.moments(weight)
         if m["m00"] <= 0:
@@ -244,7 +258,7 @@ class MarkerDetector(_Detector):
             var_major = 0.5 * (mu20 + mu02 + spread) / m["m00"]
             distal = point + math.sqrt(3.0 * var_major) * axis
         mean_dark = float(cv2.mean(darkness, blob)[0])
-        contrast = min(1.0, mean_dark / (0.35 * cfg.marker_threshold))
+        contrast = min(1.0, mean_dark / (0.35 * threshold))
         isolation = 1.0 - second / areas[best]
         conf = float(contrast * isolation)
         if conf < cfg.min_confidence:

@@ -7,9 +7,9 @@ found there (re-acquisition). Before triangulating it checks that the two views 
 1. both detections valid (a dropped image, an occluded or cut-off target is invalid);
 2. epipolar consistency: the right point within ``epipolar_tolerance_px`` of the left point's
    epipolar line;
-3. for the marker, similar blob areas in the two views (a partly hidden marker shifts its
-   centroid), a plausible 3-D marker half-length, and blob lengths in both views that agree with
-   the 3-D marker's projections;
+3. for the marker, a plausible 3-D marker half-length, and blob lengths in both views that
+   agree with the 3-D marker's projections (a marker partly hidden in one view is short there,
+   and its centroid is shifted);
 4. a temporal gate: no jump farther than the robot can move since the last accepted frame.
    (A marker lying along the baseline and partly hidden in one view can be mistaken for a marker
    tilted in depth: two views cannot tell them apart, so only the gate catches its onset.)
@@ -40,9 +40,6 @@ _NAN3 = np.full(3, np.nan)
 #: Largest plausible excess of the marker's centroid-to-distal-end distance over half its
 #: length: the round end cap adds up to one catheter radius (0.6 mm) plus detection noise.
 _MARKER_CAP_ALLOWANCE_M = 1.5e-3
-#: Largest ratio of the marker's blob areas in the two views (the views differ by a few degrees
-#: and a few per cent in distance; half a marker hidden in one view doubles the ratio).
-_AREA_RATIO_MAX = 1.6
 #: Largest relative difference between the views of the marker's measured length over its
 #: predicted length: over 40 unobstructed workspace shapes it stayed within 0.91-1.10 (1280x720)
 #: and 0.93-1.13 (640x360), while a distal end hidden in one view gave 0.61-0.83.
@@ -197,11 +194,6 @@ class StereoTracker:
         if not epi <= self._epipolar_tol:
             self._forget("marker")
             return _NAN3, f"marker fails the epipolar check ({epi:.2f} px)", float(epi), 0.0
-        ratio = max(left.area_px, right.area_px) / max(min(left.area_px, right.area_px), 1e-9)
-        if ratio > _AREA_RATIO_MAX:
-            self._forget("marker")
-            return (_NAN3, f"marker areas differ between views ({left.area_px:.0f} vs "
-                    f"{right.area_px:.0f} px): partly hidden?", float(epi), 0.0)
         centre, distal = triangulate_normalised(cal, xl[:2], xr[:2])
         half = 0.5 * self.config.marker_length
         axis = distal - centre

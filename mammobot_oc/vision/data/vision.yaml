@@ -42,6 +42,7 @@ rig:
 tracker:
   marker_channel: 0
   marker_threshold: 72
+  marker_relative_threshold: 0.45
   marker_length_mm: 3.0
   marker_area_px: [8, 2500]
   sheath_hue: [95, 130]
