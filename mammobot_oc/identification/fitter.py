@@ -249,7 +249,8 @@ class LeastSquaresProblem:
                                                 batch.mx_in(), [batch(*batch.mx_in())],
                                                 batch.name_in(), batch.name_out())) \
                 if self.compiled else None
-            self._cost_batches[k] = fast if fast is not None else batch.expand()
+            self._cost_batches[k] = fast if fast is not None else \
+                self.cost.map(k, [False, True, True, True], [False])
         return self._cost_batches[k]
 
     def ipopt(self) -> ca.Function:
