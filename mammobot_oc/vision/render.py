@@ -67,11 +67,11 @@ class _View:
     model: CameraModel
     R_cw: np.ndarray
     centre: np.ndarray
-    canvas_K: np.ndarray = None
-    canvas_size: tuple[int, int] = None
-    map1: np.ndarray = None
-    map2: np.ndarray = None
-    table: np.ndarray = None
+    canvas_K: np.ndarray | None = None        # the rest is built on first use (_prepare)
+    canvas_size: tuple[int, int] | None = None
+    map1: np.ndarray | None = None
+    map2: np.ndarray | None = None
+    table: np.ndarray | None = None
 
 
 class SyntheticStereoRig:
@@ -333,7 +333,10 @@ class SyntheticStereoRig:
 
     def render(self, shape: RobotShape, t: float | None = None,
                conditions: ViewConditions | None = None) -> StereoFrame:
-        """Both views of ``shape`` under one frame's lighting (random if not given)."""
+        """Both views of ``shape`` under one frame's lighting (random if not given).
+
+        ``t`` (s) is the frame's time stamp; by default the number of frames rendered so far.
+        """
         cond = conditions if conditions is not None else self.draw_conditions()
         left = self.render_view(0, shape, cond)
         right = self.render_view(1, shape, cond)

@@ -13,6 +13,8 @@ import dataclasses
 
 import numpy as np
 
+from ..models import cc_tip
+
 __all__ = ["Tube", "Sphere", "RobotShape", "arc_centreline", "polyline_point_at"]
 
 
@@ -109,7 +111,6 @@ def arc_centreline(length: float, curvature: float, roll: float = 0.0, n: int = 
     Uses :func:`mammobot_oc.models.cc_tip` (x lateral, y along insertion) for arc lengths from
     ``start`` to ``length``, then rolls the bending plane by ``roll`` (rad) about ``y``.
     """
-    from ..models import cc_tip  # the CC geometry is the models layer's; numeric use here
     s = np.linspace(start, length, n)
     x, y, _ = cc_tip(s, curvature)
     x, y = np.asarray(x, float).ravel(), np.asarray(y, float).ravel()

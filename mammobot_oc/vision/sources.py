@@ -14,6 +14,7 @@ A source yields :class:`StereoFrame` objects (time in s, left and right BGR imag
 
 from __future__ import annotations
 
+import abc
 import csv
 import dataclasses
 import time
@@ -49,17 +50,20 @@ class StereoFrame:
         return self.left is not None and self.right is not None
 
 
-class FrameSource:
+class FrameSource(abc.ABC):
     """Base of the frame sources: context manager, iteration over :meth:`read` until ``None``."""
 
     def open(self) -> "FrameSource":
+        """Acquire the device or files (sources without any return ``self`` at once)."""
         return self
 
     def close(self) -> None:
+        """Release what :meth:`open` acquired."""
         return None
 
-    def read(self) -> StereoFrame | None:  # overridden by every source
-        raise RuntimeError(f"{type(self).__name__} does not implement read()")
+    @abc.abstractmethod
+    def read(self) -> StereoFrame | None:
+        """The next frame, or ``None`` at the end of the stream."""
 
     def __enter__(self):
         return self.open()
