@@ -27,7 +27,7 @@ from ..params import ParamError, ParamWarning, RobotParams, load_yaml_mapping
 
 __all__ = ["SCHEMA", "COLUMNS", "GEOMETRY_KEYS", "ColumnSpec", "DatasetError", "CurvatureDataset",
            "load_curvature_dataset", "save_curvature_dataset", "validate_curvature_frame",
-           "curvature_metadata"]
+           "curvature_metadata", "metadata_path_for"]
 
 #: Schema identifier written in (and required from) every metadata file.
 SCHEMA = "mammobot-oc/curvature/1"

@@ -41,8 +41,8 @@ from .compiled import compile_function
 from .datasets import CurvatureDataset, DatasetError
 from .results import FitResult, SolverStats
 
-__all__ = ["FitOptions", "DEFAULT_BOUNDS", "START_RANGES", "LeastSquaresProblem", "fit_model", "fold_assignment",
-           "least_squares_problem"]
+__all__ = ["FitOptions", "DEFAULT_BOUNDS", "START_RANGES", "LeastSquaresProblem", "fit_model",
+           "fold_assignment", "least_squares_problem", "reject_unknown_keys"]
 
 #: Hard bounds (SI) of the parameters the paper identifies, inside RobotParams' own bounds (500 GPa
 #: is above any tendon or tube material: NiTi 40-75 GPa, steel 200 GPa); others p_ref * [1e-3, 1e3].
