@@ -187,10 +187,16 @@ def test_single_frame_checks_catch_partial_occlusion_off_the_baseline(rig, track
 
 def test_temporal_gate_rejects_jumps(rig, tracker):
     a, b = _moving(1)[0], workspace_shapes(1, seed=8)[0]
-    assert tracker.track(rig.render(a, t=0.0)).valid
+    first = rig.render(a, t=0.0)
+    assert tracker.track(first).valid
     obs = tracker.track(rig.render(b, t=1 / 120))
     assert not obs.valid and "jumped" in obs.reason
     assert tracker.track(rig.render(b, t=1.0)).valid      # older than the gate window
+    # a dropped frame does not open the gate
+    tracker.track(rig.render(a, t=2.0))
+    tracker.track(StereoFrame(2.0 + 1 / 120, first.left, None, 9))
+    obs = tracker.track(rig.render(b, t=2.0 + 2 / 120))
+    assert not obs.valid and "jumped" in obs.reason
 
 
 def test_epipolar_check_rejects_views_of_different_scenes(rig, tracker):

@@ -48,7 +48,8 @@ _EXTENT_MISMATCH_MAX = 0.15
 
 @dataclasses.dataclass(frozen=True)
 class TrackResult:
-    """Everything one frame produced: the observation, the four detections, camera-frame points."""
+    """Everything one frame produced: the observation, the four detections, and the tips in the
+    left camera's frame (NaN where the observation is invalid)."""
 
     observation: Observation
     marker: tuple[Detection | None, Detection | None]
@@ -148,7 +149,8 @@ class StereoTracker:
         """Detect, check and triangulate both targets in ``frame``."""
         size = self.calibration.image_size
         if not frame.complete:
-            self.reset()
+            self._forget("marker")             # search in full next time; the gate remembers
+            self._forget("sheath")
             side = "left" if frame.left is None else "right"
             reason = f"dropped frame: no {side} image"
             obs = Observation(frame.t, valid=False, reason=reason, sheath_reason=reason)
@@ -167,6 +169,10 @@ class StereoTracker:
         if not sheath_reason:
             self._sheath_depth_point = sheath_cam
         reg = self.registration
+        if cath_reason:
+            cath_cam = _NAN3
+        if sheath_reason:
+            sheath_cam = _NAN3
         cath = reg.apply(cath_cam) if not cath_reason else _NAN3
         sh = reg.apply(sheath_cam) if not sheath_reason else _NAN3
         obs = Observation(frame.t, cath, sh, not cath_reason, not sheath_reason,
