@@ -251,12 +251,11 @@ class MarkerDetector(_Detector):
         half_width = math.sqrt(3.0 * max(var_minor, 0.0))      # a bar of width w: var w^2/12
         half_extent = math.sqrt(3.0 * 0.5 * (mu20 + mu02 + spread) / m["m00"])
         if elongation > 0.3:
-            # sub-pixel distal end from the spread along the axis: a uniform bar of length a has
-            # variance a^2 / 12, so its end lies sqrt(3 var) from the centroid; the same rule in
+            # sub-pixel distal end from the spread along the axis (a uniform bar of length a has
+            # variance a^2 / 12, so its end lies sqrt(3 var) from the centroid); the same rule in
             # both views keeps the two ends corresponding (the contour's far points are only
             # good to a pixel)
-            var_major = 0.5 * (mu20 + mu02 + spread) / m["m00"]
-            distal = point + math.sqrt(3.0 * var_major) * axis
+            distal = point + half_extent * axis
         mean_dark = float(cv2.mean(darkness, blob)[0])
         contrast = min(1.0, mean_dark / (0.35 * threshold))
         isolation = 1.0 - second / areas[best]
