@@ -79,11 +79,31 @@ def _window(centre, half: int, width: int, height: int) -> tuple[int, int, int, 
     return max(cx - half, 0), max(cy - half, 0), min(cx + half, width), min(cy + half, height)
 
 
-def _far_points(points: np.ndarray, base: np.ndarray, band: float) -> tuple[np.ndarray, float]:
+def _far_points(points: np.ndarray, base, band: float) -> tuple[np.ndarray, float]:
     """Mean of the points within ``band`` px of the largest distance to ``base``."""
     d = np.hypot(points[:, 0] - base[0], points[:, 1] - base[1])
     dmax = float(d.max())
-    return points[d >= dmax - band].mean(axis=0), dmax
+    far = points[d >= dmax - band]
+    # sum / count is what ndarray.mean computes, without its Python-level overhead
+    return far.sum(axis=0) / len(far), dmax
+
+
+def _copy(window: np.ndarray) -> np.ndarray:
+    """A contiguous copy of an image window.
+
+    Why: a camera frame is usually not in the cache. NumPy copies a window row by row at memory
+    speed, whereas OpenCV's per-pixel kernels (``extractChannel``, ``cvtColor``) stall on every
+    cache miss when they read the strided window of a cold frame; copying first and converting the
+    copy measured 2-3 times cheaper on 128 px windows of 1280x720 frames (same pixels, same result).
+    """
+    return np.ascontiguousarray(window)
+
+
+def _finite_point(p) -> bool:
+    """Whether a predicted pixel is usable (every coordinate finite)."""
+    if type(p) is np.ndarray and p.shape == (2,):     # the tracker's own predictions: fast path
+        return math.isfinite(p[0]) and math.isfinite(p[1])
+    return bool(np.all(np.isfinite(p)))
 
 
 def decimate(image: np.ndarray, factor: int) -> np.ndarray:
@@ -116,7 +136,7 @@ class _Detector:
         with a distance transform if not given); the marker detector ignores it.
         """
         W, H = self.image_size
-        if predicted_px is None or not np.all(np.isfinite(predicted_px)):
+        if predicted_px is None or not _finite_point(predicted_px):
             if small is None:
                 small = decimate(image, self.decimation)
             rough, reason = self.coarse(small, self.decimation, base_px)
@@ -149,6 +169,23 @@ class _Detector:
 
 class MarkerDetector(_Detector):
     """Finds the dark tip marker (brightness threshold, weighted centroid, distal end)."""
+
+    def __init__(self, config: TrackerConfig, image_size: tuple[int, int]):
+        super().__init__(config, image_size)
+        self._luts: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _weight_luts(self, threshold: int) -> tuple[np.ndarray, np.ndarray]:
+        """Per threshold, the look-up tables value -> darkness ``max(threshold - value, 0)`` and
+        value -> weight ``min(darkness, cap)`` (one ``cv2.LUT`` each instead of three
+        arithmetic passes with temporary arrays; thresholds are integers, so they are cached)."""
+        luts = self._luts.get(threshold)
+        if luts is None:
+            darkness = np.clip(threshold - np.arange(256), 0, 255).astype(np.uint8)
+            # weights saturate a third of the way below the threshold (see _search)
+            cap = max(1, threshold // 3)
+            luts = (darkness, np.minimum(darkness, cap).astype(np.uint8))
+            self._luts[threshold] = luts
+        return luts
 
     def _threshold(self, background: float) -> int:
         """Brightness threshold: the configured one, lowered under dim light to a fraction of
@@ -192,7 +229,7 @@ class MarkerDetector(_Detector):
         if outside is not None:
             return outside
         x0, y0, x1, y1 = window
-        channel = cv2.extractChannel(image[y0:y1, x0:x1], cfg.marker_channel)
+        channel = cv2.extractChannel(_copy(image[y0:y1, x0:x1]), cfg.marker_channel)
         threshold = self._threshold(float(cv2.mean(channel)[0]))
         _, mask = cv2.threshold(channel, threshold, 255, cv2.THRESH_BINARY_INV)
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -207,10 +244,12 @@ class MarkerDetector(_Detector):
                    f"{amin:.0f}-{amax:.0f} px)")
             return _invalid(why, window, full)
         # in the ROI, prefer the blob nearest the prediction
-        pc = np.asarray(predicted_px, float) - [x0, y0]
-        best = min(ok, key=lambda i: np.min(np.hypot(*(contours[i][:, 0, :] - pc).T)))
-        others = [areas[i] for i in ok if i != best]
-        second = max(others, default=0.0)
+        if len(ok) == 1:
+            best = ok[0]
+        else:
+            pc = np.asarray(predicted_px, float) - [x0, y0]
+            best = min(ok, key=lambda i: np.min(np.hypot(*(contours[i][:, 0, :] - pc).T)))
+        second = max((areas[i] for i in ok if i != best), default=0.0)
         if second >= 0.5 * areas[best]:
             return _invalid(f"ambiguous: {len(ok)} dark blobs of similar size", window, full)
         cnt = contours[best]
@@ -227,18 +266,21 @@ class MarkerDetector(_Detector):
         blob = np.zeros((by1 - by0, bx1 - bx0), np.uint8)
         cv2.drawContours(blob, [cnt], -1, 255, -1, offset=(-bx0, -by0))
         blob = cv2.dilate(blob, None)
-        darkness = cv2.subtract(np.full_like(blob, threshold), channel[by0:by1, bx0:bx1])
-        # weights saturate a third of the way below the threshold: interior pixels weigh the
-        # same however dark (a tinted sheath over part of the marker must not pull the centroid),
-        # and only the anti-aliased edge pixels weigh less, which makes the centroid sub-pixel
-        cap = max(1, threshold // 3)
-        weight = cv2.bitwise_and(cv2.min(darkness, np.full_like(blob, cap)), blob)
+        # darkness = threshold - value, saturated at 0. The weights saturate a third of the way
+        # below the threshold: interior pixels weigh the same however dark (a tinted sheath over
+        # part of the marker must not pull the centroid), and only the anti-aliased edge pixels
+        # weigh less, which makes the centroid sub-pixel
+        lut_dark, lut_weight = self._weight_luts(threshold)
+        patch = channel[by0:by1, bx0:bx1]
+        darkness = cv2.LUT(patch, lut_dark)
+        weight = cv2.bitwise_and(cv2.LUT(patch, lut_weight), blob)
         m = cv2.moments(weight)
         if m["m00"] <= 0:
             return _invalid("the marker blob has no contrast", window, full)
         point = np.array([m["m10"] / m["m00"] + bx0 + x0, m["m01"] / m["m00"] + by0 + y0])
-        pts = cnt[:, 0, :].astype(float) + [x0, y0]
-        distal, _ = _far_points(pts, np.asarray(base_px, float), 1.0 * max(self.scale, 0.5))
+        pts = cnt[:, 0, :] + (x0, y0)            # integer pixels, exact
+        distal, _ = _far_points(pts, (float(base_px[0]), float(base_px[1])),
+                                1.0 * max(self.scale, 0.5))
         # principal axis of the weighted blob, signed toward the distal end
         mu20, mu02, mu11 = m["mu20"], m["mu02"], m["mu11"]
         theta = 0.5 * math.atan2(2.0 * mu11, mu20 - mu02)
@@ -269,6 +311,14 @@ class MarkerDetector(_Detector):
 class SheathDetector(_Detector):
     """Finds the coloured sheath and its distal tip (HSV threshold, apex, round-cap correction)."""
 
+    def __init__(self, config: TrackerConfig, image_size: tuple[int, int]):
+        super().__init__(config, image_size)
+        self._lo = (config.sheath_hue[0], config.sheath_min_saturation, config.sheath_min_value)
+        self._hi = (config.sheath_hue[1], 255, 255)
+        # closing kernel, a little wider than the catheter (see _search)
+        k = 2 * int(round(3.0 * self.scale)) + 1
+        self._close_kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+
     def coarse(self, small: np.ndarray, factor: int, base_px: np.ndarray
                ) -> tuple[np.ndarray | None, str]:
         """Whole-frame search on the decimated image: the rough pixel of the sheath's apex."""
@@ -290,11 +340,7 @@ class SheathDetector(_Detector):
         return (apex + 0.5) * factor - 0.5, ""
 
     def _mask(self, image: np.ndarray) -> np.ndarray:
-        cfg = self.config
-        hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV)
-        lo = (cfg.sheath_hue[0], cfg.sheath_min_saturation, cfg.sheath_min_value)
-        hi = (cfg.sheath_hue[1], 255, 255)
-        return cv2.inRange(hsv, lo, hi)
+        return cv2.inRange(cv2.cvtColor(image, cv2.COLOR_BGR2HSV), self._lo, self._hi)
 
     def _search(self, image: np.ndarray, base_px: np.ndarray, predicted_px,
                 radius_px: float | None) -> Detection:
@@ -305,12 +351,12 @@ class SheathDetector(_Detector):
         if outside is not None:
             return outside
         x0, y0, x1, y1 = window
-        mask = self._mask(image[y0:y1, x0:x1])
+        mask = self._mask(_copy(image[y0:y1, x0:x1]))
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if not contours:
             return _invalid("no sheath-coloured pixels", window, full)
         areas = [cv2.contourArea(c) + 0.5 * len(c) + 1.0 for c in contours]
-        best = int(np.argmax(areas))
+        best = max(range(len(areas)), key=areas.__getitem__)     # the first largest
         s2 = self.scale ** 2
         amin = cfg.sheath_area_px[0] * s2 * 0.25        # a ROI holds only part of the sheath
         amax = cfg.sheath_area_px[1] * s2
@@ -318,8 +364,8 @@ class SheathDetector(_Detector):
             return _invalid(f"sheath blob of the wrong size ({areas[best]:.0f} px, expected "
                             f"{amin:.0f}-{amax:.0f} px)", window, full)
         cnt = contours[best]
-        pts = cnt[:, 0, :].astype(float)
-        base_local = np.asarray(base_px, float) - [x0, y0]
+        pts = cnt[:, 0, :]                                    # integer pixels, exact
+        base_local = (float(base_px[0]) - x0, float(base_px[1]) - y0)
         apex, _ = _far_points(pts, base_local, 1.0 * max(self.scale, 0.5))
         # the apex must lie inside the window: otherwise the tip is cut off by it
         e = self.edge
@@ -332,21 +378,20 @@ class SheathDetector(_Detector):
         # local refinement around the apex on the filled blob (holes from the marker removed)
         # the cap needs about three radii around the apex (the whole ROI when the radius is
         # not known yet)
-        half = (self.half_roi if radius_px is None or not np.isfinite(radius_px)
-                else int(min(self.half_roi, 4.0 * radius_px + 6)))
+        known_radius = radius_px is not None and math.isfinite(radius_px)
+        half = int(min(self.half_roi, 4.0 * radius_px + 6)) if known_radius else self.half_roi
         lx0, ly0 = int(max(apex[0] - half, 0)), int(max(apex[1] - half, 0))
         lx1, ly1 = int(min(apex[0] + half, x1 - x0)), int(min(apex[1] + half, y1 - y0))
         filled = np.zeros((ly1 - ly0, lx1 - lx0), np.uint8)
         cv2.drawContours(filled, [cnt], -1, 255, -1, offset=(-lx0, -ly0))
         # close the notch the dark catheter marker cuts where it leaves the sheath's cap (the
         # kernel is a little wider than the catheter); a round cap is unchanged by closing
-        k = 2 * int(round(3.0 * self.scale)) + 1
-        filled = cv2.morphologyEx(filled, cv2.MORPH_CLOSE,
-                                  cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+        filled = cv2.morphologyEx(filled, cv2.MORPH_CLOSE, self._close_kernel)
         local, _ = cv2.findContours(filled, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         if local:
-            pts = max(local, key=len)[:, 0, :].astype(float) + [lx0, ly0]
-        if radius_px is not None and np.isfinite(radius_px):
+            pts = max(local, key=len)[:, 0, :] + (lx0, ly0)
+        pts = pts.astype(float)
+        if known_radius:
             radius = float(radius_px)
         else:
             a = apex - [lx0, ly0]
@@ -360,10 +405,11 @@ class SheathDetector(_Detector):
         # cap's arc and the two flanks behind it, symmetric about the axis) to the apex
         rel = pts - apex
         near = np.hypot(rel[:, 0], rel[:, 1]) < 3.0 * radius
-        if np.count_nonzero(near) < 6:
+        n_near = np.count_nonzero(near)
+        if n_near < 6:
             return _invalid("too little outline around the sheath tip", window, full)
-        axis = -rel[near].mean(axis=0)
-        norm = float(np.hypot(*axis))
+        axis = -(rel[near].sum(axis=0) / n_near)
+        norm = math.hypot(axis[0], axis[1])
         if norm < 1e-6:
             return _invalid("the sheath's axis at the tip is undetermined", window, full)
         axis /= norm
@@ -380,7 +426,7 @@ class SheathDetector(_Detector):
                 break
             fitted = _fit_circle(pts[on_cap], trim_px=1.0)
             if fitted is None or abs(fitted[1] - radius) >= 0.5 * radius \
-                    or np.hypot(*(fitted[0] - guess)) >= 0.6 * radius:
+                    or math.hypot(fitted[0][0] - guess[0], fitted[0][1] - guess[1]) >= 0.6 * radius:
                 break
             tip, radius = fitted
         # the whole cap must lie inside the ROI, or the window clips it and the fit drifts
@@ -403,7 +449,8 @@ def _fit_circle(points: np.ndarray, trim_px: float | None = None):
     if fit is None or trim_px is None:
         return fit
     centre, radius = fit
-    keep = np.abs(np.hypot(*(points - centre).T) - radius) <= trim_px
+    d = points - centre
+    keep = np.abs(np.hypot(d[:, 0], d[:, 1]) - radius) <= trim_px
     if np.count_nonzero(keep) < 6:
         return fit
     return _kasa(points[keep])
@@ -412,18 +459,17 @@ def _fit_circle(points: np.ndarray, trim_px: float | None = None):
 def _kasa(points: np.ndarray):
     """Kasa's algebraic fit in closed form (centred sums, a 2 x 2 solve; Bullock's notes)."""
     n = len(points)
-    mean = points.mean(axis=0)
-    u = points[:, 0] - mean[0]
-    v = points[:, 1] - mean[1]
-    uu, vv = u @ u, v @ v
-    uv = u @ v
-    uu2, vv2 = u * u, v * v
-    bu = 0.5 * (u @ uu2 + u @ vv2)
-    bv = 0.5 * (v @ vv2 + v @ uu2)
+    mean = points.sum(axis=0) / n
+    d = points - mean                                  # centred (u, v)
+    s = np.einsum("ij,ij->i", d, d)                    # u^2 + v^2
+    # all the sums in two small products: [[uu, uv], [uv, vv]] and [sum u s, sum v s]
+    (uu, uv), (_, vv) = (d.T @ d).tolist()
+    su, sv = (s @ d).tolist()
+    bu, bv = 0.5 * su, 0.5 * sv
     det = uu * vv - uv * uv
     if det <= 1e-12 * (uu + vv) ** 2:               # collinear points: no circle
         return None
     uc = (bu * vv - bv * uv) / det
     vc = (bv * uu - bu * uv) / det
     r2 = uc * uc + vc * vc + (uu + vv) / n
-    return np.array([uc + mean[0], vc + mean[1]]), float(np.sqrt(r2))
+    return np.array([uc + mean[0], vc + mean[1]]), math.sqrt(r2)

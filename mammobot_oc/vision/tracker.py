@@ -23,6 +23,7 @@ robot frame by the registration. Invalid targets are NaN with a reason, never a 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -32,7 +33,7 @@ from .detection import Detection, MarkerDetector, SheathDetector, check_image, d
 from .observation import Observation
 from .registration import RigidTransform
 from .sources import StereoFrame
-from .triangulation import epipolar_distance_normalised, triangulate_normalised
+from .triangulation import PointTriangulator
 
 __all__ = ["StereoTracker", "TrackResult"]
 
@@ -44,6 +45,10 @@ _MARKER_CAP_ALLOWANCE_M = 1.5e-3
 #: predicted length: over 40 unobstructed workspace shapes it stayed within 0.91-1.10 (1280x720)
 #: and 0.93-1.13 (640x360), while a distal end hidden in one view gave 0.61-0.83.
 _EXTENT_MISMATCH_MAX = 0.15
+#: Weight of the rough direction in :func:`_marker_direction` (``lam``), and times the identity.
+_DIRECTION_PRIOR = 0.02
+_DIRECTION_PRIOR_I = _DIRECTION_PRIOR * np.eye(3)
+_DIRECTION_PRIOR_I.setflags(write=False)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,6 +97,10 @@ class StereoTracker:
         self._base_px = (bl[0], br[0])
         # in pixels of the image, whatever its size: detection noise does not shrink with it
         self._epipolar_tol = config.epipolar_tolerance_px
+        # per-rig constants, built once rather than per frame
+        self._triangulator = PointTriangulator(calibration)
+        self._R_t = np.ascontiguousarray(calibration.R.T)
+        self._focal = (float(calibration.left.K[0, 0]), float(calibration.right.K[0, 0]))
         self.reset()
 
     def reset(self) -> None:
@@ -137,9 +146,8 @@ class StereoTracker:
     def _sheath_radius_px(self, side: int) -> float:
         """The sheath's radius in the image, at the depth of the last sheath tip (or the base)."""
         point = self._sheath_depth_point
-        cam = self.calibration.left if side == 0 else self.calibration.right
         z = point[2] if side == 0 else float((self.calibration.R @ point + self.calibration.T)[2])
-        return float(cam.K[0, 0] * self.config.sheath_radius / max(z, 1e-3))
+        return float(self._focal[side] * self.config.sheath_radius / max(z, 1e-3))
 
     def track(self, frame: StereoFrame) -> Observation:
         """The observation for one frame pair (see :meth:`track_full` for the details)."""
@@ -160,8 +168,9 @@ class StereoTracker:
         smalls = [None, None]
         marker = self._detect("marker", images, smalls)
         sheath = self._detect("sheath", images, smalls)
-        cath_cam, cath_reason, cath_epi, conf = self._catheter(marker)
-        sheath_cam, sheath_reason, sheath_epi = self._sheath_tip(sheath)
+        marker_geo, sheath_geo = self._stereo_points(marker, sheath)
+        cath_cam, cath_reason, cath_epi, conf = self._catheter(marker, marker_geo)
+        sheath_cam, sheath_reason, sheath_epi = self._sheath_tip(sheath, sheath_geo)
         if not cath_reason:
             cath_reason = self._gate("catheter", frame.t, cath_cam)
         if not sheath_reason:
@@ -186,66 +195,92 @@ class StereoTracker:
                 return f"{what} not found in the {side} image: {det.reason}"
         return ""
 
-    def _catheter(self, dets) -> tuple[np.ndarray, str, float, float]:
+    def _stereo_points(self, marker, sheath) -> tuple[tuple | None, tuple | None]:
+        """Undistort, check and triangulate the points of both targets together.
+
+        One ``undistortPoints`` per camera, one epipolar computation and one
+        ``triangulatePoints`` for everything the frame needs (each point is treated on its own,
+        so batching changes no result, only the per-call overhead). Returns, for a target valid
+        in both views (else ``None``): the marker's normalised points (centroid, distal end, a
+        point along the 2-D axis; 3 x 2 per view), its centroid's epipolar distance and its
+        triangulated centroid and distal end; the sheath's epipolar distance and triangulated tip.
+        """
+        has_marker = marker[0].valid and marker[1].valid
+        has_sheath = sheath[0].valid and sheath[1].valid
+        if not (has_marker or has_sheath):
+            return None, None
+        step = 4.0 * self._marker.scale    # px along the 2-D axis, to back-project it
+        rows = ([], [])
+        for side in (0, 1):
+            if has_marker:
+                det = marker[side]
+                rows[side].extend((det.point, det.distal, det.point + step * det.axis))
+            if has_sheath:
+                rows[side].append(sheath[side].point)
+        cal = self.calibration
+        xl = cal.left.normalize(np.array(rows[0]))
+        xr = cal.right.normalize(np.array(rows[1]))
+        s = 3 if has_marker else 0                        # the sheath tip's row
+        epi_rows = ([0] if has_marker else []) + ([s] if has_sheath else [])
+        tri_rows = ([0, 1] if has_marker else []) + ([s] if has_sheath else [])
+        epi = self._triangulator.epipolar_px(xl[epi_rows], xr[epi_rows])
+        points = self._triangulator.triangulate(xl[tri_rows], xr[tri_rows])
+        marker_geo = (xl[:3], xr[:3], float(epi[0]), points[0], points[1]) if has_marker else None
+        sheath_geo = (float(epi[-1]), points[-1]) if has_sheath else None
+        return marker_geo, sheath_geo
+
+    def _catheter(self, dets, geo) -> tuple[np.ndarray, str, float, float]:
         reason = self._pair_reason(dets, "marker")
         if reason:
             return _NAN3, reason, float("nan"), 0.0
         left, right = dets
         cal = self.calibration
-        step = 4.0 * self._marker.scale    # px along the 2-D axis, to back-project it
-        xl = cal.left.normalize(np.vstack([left.point, left.distal, left.point + step * left.axis]))
-        xr = cal.right.normalize(np.vstack([right.point, right.distal,
-                                            right.point + step * right.axis]))
-        epi = epipolar_distance_normalised(cal, xl[:1], xr[:1])[0]
+        xl, xr, epi, centre, distal = geo
         if not epi <= self._epipolar_tol:
             self._forget("marker")
-            return _NAN3, f"marker fails the epipolar check ({epi:.2f} px)", float(epi), 0.0
-        centre, distal = triangulate_normalised(cal, xl[:2], xr[:2])
+            return _NAN3, f"marker fails the epipolar check ({epi:.2f} px)", epi, 0.0
         half = 0.5 * self.config.marker_length
         axis = distal - centre
-        length = float(np.linalg.norm(axis))
+        length = math.sqrt(axis @ axis)
         if not 0.3 * half <= length <= half + _MARKER_CAP_ALLOWANCE_M:
             self._forget("marker")
             return (_NAN3, f"implausible marker geometry (centroid to end {length * 1e3:.2f} mm, "
-                    f"half-length {half * 1e3:.2f} mm)", float(epi), 0.0)
-        direction = _marker_direction(cal, xl, xr, axis / length,
+                    f"half-length {half * 1e3:.2f} mm)", epi, 0.0)
+        direction = _marker_direction(self._R_t, xl, xr, axis / length,
                                       (left.elongation, right.elongation))
         tip = centre + half * direction
         # each view's blob must be as long as the 3-D marker predicts there: a marker partly
         # hidden in one view is short in that view only. Per view: measured half-extent over
         # (predicted projected half-length + the marker's half-width seen at that depth), the
         # half-width (m) being the mean of the two views' (a hidden part narrows one of them)
-        ends_l, ends_r = cal.project(np.vstack([centre - half * direction, tip]))
-        z_l = centre[2]
+        ends_l, ends_r = cal.project(np.array([centre - half * direction, tip]))
+        z_l = float(centre[2])
         z_r = float((cal.R @ centre + cal.T)[2])
-        f_l, f_r = cal.left.K[0, 0], cal.right.K[0, 0]
+        f_l, f_r = self._focal
         width_m = 0.5 * (left.half_width_px * z_l / f_l + right.half_width_px * z_r / f_r)
-        q = [det.half_extent_px / (0.5 * np.linalg.norm(ends[1] - ends[0]) + width_m * f / z)
+        q = [det.half_extent_px / (0.5 * math.hypot(*(ends[1] - ends[0])) + width_m * f / z)
              for det, ends, f, z in ((left, ends_l, f_l, z_l), (right, ends_r, f_r, z_r))]
         if not abs(q[0] / q[1] - 1.0) <= _EXTENT_MISMATCH_MAX:
             self._forget("marker")
             return (_NAN3, f"marker length differs between the views (ratio {q[0] / q[1]:.2f}): "
-                    "partly hidden?", float(epi), 0.0)
-        return tip, "", float(epi), float(min(left.confidence, right.confidence))
+                    "partly hidden?", epi, 0.0)
+        return tip, "", epi, float(min(left.confidence, right.confidence))
 
-    def _sheath_tip(self, dets) -> tuple[np.ndarray, str, float]:
+    def _sheath_tip(self, dets, geo) -> tuple[np.ndarray, str, float]:
         reason = self._pair_reason(dets, "sheath")
         if reason:
             return _NAN3, reason, float("nan")
-        cal = self.calibration
-        xl = cal.left.normalize(dets[0].point[None, :])
-        xr = cal.right.normalize(dets[1].point[None, :])
-        epi = epipolar_distance_normalised(cal, xl, xr)[0]
+        epi, point = geo
         if not epi <= self._epipolar_tol:
             self._forget("sheath")
-            return _NAN3, f"sheath tip fails the epipolar check ({epi:.2f} px)", float(epi)
-        return triangulate_normalised(cal, xl, xr)[0], "", float(epi)
+            return _NAN3, f"sheath tip fails the epipolar check ({epi:.2f} px)", epi
+        return point, "", epi
 
     def _forget(self, kind: str) -> None:
         self._predicted[kind] = [None, None]
 
 
-def _marker_direction(cal: StereoCalibration, xl: np.ndarray, xr: np.ndarray,
+def _marker_direction(R_t: np.ndarray, xl: np.ndarray, xr: np.ndarray,
                       rough: np.ndarray, elongation: tuple[float, float]) -> np.ndarray:
     """3-D marker axis from the two views' 2-D principal axes, anchored on a rough direction.
 
@@ -254,18 +289,23 @@ def _marker_direction(cal: StereoCalibration, xl: np.ndarray, xr: np.ndarray,
     is precise where they cross at a good angle; where the axis lies near the epipolar plane the
     planes coincide and only the rough direction (centroid -> triangulated distal end) fixes the
     rest. Minimising ``sum w_v (n_v . d)^2 + lam |d - rough|^2`` does both: ``d = lam (A + lam I)^-1
-    rough``, with ``A = sum w_v n_v n_v^T`` and weights from the blobs' elongation.
+    rough``, with ``A = sum w_v n_v n_v^T`` and weights from the blobs' elongation. ``R_t`` is the
+    rig's ``R`` transposed (right camera frame to left); ``xl``, ``xr`` are each view's normalised
+    centroid, distal end and point along the axis (3 x 2).
     """
-    lam = 0.02
     A = np.zeros((3, 3))
-    for x, rot, w in ((xl, np.eye(3), elongation[0]), (xr, cal.R.T, elongation[1])):
+    for x, rot, w in ((xl, None, elongation[0]), (xr, R_t, elongation[1])):
+        if not w > 0.2:                    # a round blob has no axis to speak of
+            continue
         # normal of the plane through the rays of the centroid and of a point along the axis:
         # (x0, y0, 1) x (x2, y2, 1)
-        n = rot @ np.array([x[0, 1] - x[2, 1], x[2, 0] - x[0, 0],
-                            x[0, 0] * x[2, 1] - x[0, 1] * x[2, 0]])
-        norm = np.linalg.norm(n)
-        if norm > 1e-12 and w > 0.2:       # a round blob has no axis to speak of
+        (x0, y0), _, (x2, y2) = x.tolist()
+        n = np.array([y0 - y2, x2 - x0, x0 * y2 - y0 * x2])
+        if rot is not None:
+            n = rot @ n
+        norm = math.sqrt(n @ n)
+        if norm > 1e-12:
             n /= norm
             A += w * np.outer(n, n)
-    d = np.linalg.solve(A + lam * np.eye(3), lam * rough)
-    return d / np.linalg.norm(d)
+    d = np.linalg.solve(A + _DIRECTION_PRIOR_I, _DIRECTION_PRIOR * rough)
+    return d / math.sqrt(d @ d)

@@ -5,6 +5,9 @@ the projection matrices ``[I | 0]`` and ``[R | T]`` in normalised coordinates (H
 this costs microseconds where rectifying two 1280x720 frames costs milliseconds). The epipolar
 check measures, in right-image pixels, how far the right point lies from the epipolar line of the
 left point (``l = E x_l``, the essential matrix ``E = [T]x R``), before anything is triangulated.
+
+:class:`PointTriangulator` holds the per-rig constants (projection and essential matrices) so that
+a tracker, which triangulates a handful of points per frame, builds them once and not per call.
 """
 
 from __future__ import annotations
@@ -14,8 +17,40 @@ import numpy as np
 
 from .camera import StereoCalibration
 
-__all__ = ["epipolar_distance_px", "triangulate", "reprojection_px", "epipolar_distance_normalised",
-           "triangulate_normalised"]
+__all__ = ["PointTriangulator", "epipolar_distance_px", "triangulate", "reprojection_px",
+           "epipolar_distance_normalised", "triangulate_normalised"]
+
+
+class PointTriangulator:
+    """Triangulation and the epipolar check for one calibrated pair, its constants built once.
+
+    Parameters
+    ----------
+    calib : StereoCalibration
+        The pair; ``X_r = R X_l + T``.
+    """
+
+    def __init__(self, calib: StereoCalibration):
+        self.calib = calib
+        self._P1 = np.hstack([np.eye(3), np.zeros((3, 1))])          # [I | 0]
+        self._P2 = np.hstack([calib.R, calib.T.reshape(3, 1)])       # [R | T]
+        self._Et = np.ascontiguousarray(calib.essential.T)
+        self._f_right = 0.5 * (calib.right.K[0, 0] + calib.right.K[1, 1])  # normalised -> px
+
+    def epipolar_px(self, xl: np.ndarray, xr: np.ndarray) -> np.ndarray:
+        """Distance (right-image px) of each normalised right point (N x 2) from the epipolar
+        line of its normalised left point (N x 2)."""
+        # l_r = E (x_l, 1), one row per point; the residual is l_r . (x_r, 1)
+        lines = xl @ self._Et[:2] + self._Et[2]
+        num = np.abs(np.sum(lines[:, :2] * xr, axis=1) + lines[:, 2])
+        den = np.hypot(lines[:, 0], lines[:, 1])
+        return self._f_right * num / np.maximum(den, 1e-15)
+
+    def triangulate(self, xl: np.ndarray, xr: np.ndarray) -> np.ndarray:
+        """3-D points (N x 3, m, left camera frame) of normalised matched points (N x 2 each)."""
+        X = cv2.triangulatePoints(self._P1, self._P2, np.ascontiguousarray(xl.T, np.float64),
+                                  np.ascontiguousarray(xr.T, np.float64))
+        return (X[:3] / X[3]).T
 
 
 def _normalised(calib: StereoCalibration, left_px, right_px) -> tuple[np.ndarray, np.ndarray]:
@@ -34,13 +69,7 @@ def epipolar_distance_px(calib: StereoCalibration, left_px, right_px) -> np.ndar
 def epipolar_distance_normalised(calib: StereoCalibration, xl: np.ndarray,
                                  xr: np.ndarray) -> np.ndarray:
     """:func:`epipolar_distance_px` for already undistorted, normalised points (N x 2 each)."""
-    hl = np.column_stack([xl, np.ones(len(xl))])
-    hr = np.column_stack([xr, np.ones(len(xr))])
-    lines = hl @ calib.essential.T                       # l_r = E x_l, one row per point
-    num = np.abs(np.sum(lines * hr, axis=1))
-    den = np.hypot(lines[:, 0], lines[:, 1])
-    fr = 0.5 * (calib.right.K[0, 0] + calib.right.K[1, 1])  # normalised units -> px
-    return fr * num / np.maximum(den, 1e-15)
+    return PointTriangulator(calib).epipolar_px(np.asarray(xl, float), np.asarray(xr, float))
 
 
 def triangulate(calib: StereoCalibration, left_px, right_px) -> np.ndarray:
@@ -50,10 +79,7 @@ def triangulate(calib: StereoCalibration, left_px, right_px) -> np.ndarray:
 
 def triangulate_normalised(calib: StereoCalibration, xl: np.ndarray, xr: np.ndarray) -> np.ndarray:
     """:func:`triangulate` for already undistorted, normalised points (N x 2 each)."""
-    P1 = np.hstack([np.eye(3), np.zeros((3, 1))])
-    P2 = np.hstack([calib.R, calib.T.reshape(3, 1)])
-    X = cv2.triangulatePoints(P1, P2, xl.T.astype(np.float64), xr.T.astype(np.float64))
-    return (X[:3] / X[3]).T
+    return PointTriangulator(calib).triangulate(np.asarray(xl, float), np.asarray(xr, float))
 
 
 def reprojection_px(calib: StereoCalibration, points_left, left_px, right_px) -> np.ndarray:
