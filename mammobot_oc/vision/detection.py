@@ -82,10 +82,10 @@ def _window(centre, half: int, width: int, height: int) -> tuple[int, int, int, 
 def _far_points(points: np.ndarray, base, band: float) -> tuple[np.ndarray, float]:
     """Mean of the points within ``band`` px of the largest distance to ``base``."""
     d = np.hypot(points[:, 0] - base[0], points[:, 1] - base[1])
-    dmax = float(d.max())
+    dmax = float(np.maximum.reduce(d))
     far = points[d >= dmax - band]
-    # sum / count is what ndarray.mean computes, without its Python-level overhead
-    return far.sum(axis=0) / len(far), dmax
+    # the ufunc reductions are what ndarray.max / .mean compute, without their Python wrappers
+    return np.add.reduce(far, axis=0) / len(far), dmax
 
 
 def _copy(window: np.ndarray) -> np.ndarray:
@@ -408,7 +408,7 @@ class SheathDetector(_Detector):
         n_near = np.count_nonzero(near)
         if n_near < 6:
             return _invalid("too little outline around the sheath tip", window, full)
-        axis = -(rel[near].sum(axis=0) / n_near)
+        axis = -(np.add.reduce(rel[near], axis=0) / n_near)
         norm = math.hypot(axis[0], axis[1])
         if norm < 1e-6:
             return _invalid("the sheath's axis at the tip is undetermined", window, full)
@@ -418,12 +418,16 @@ class SheathDetector(_Detector):
         # distal half (the apex alone is off the axis when the sheath is curved).
         guess = apex - radius * axis
         tip = guess
+        previous = None
         for _ in range(2):     # a second pass re-selects the cap with the fitted circle, so the
             rel = pts - tip    # result hardly depends on the first guess of the radius
             dist_c = np.hypot(rel[:, 0], rel[:, 1])
             on_cap = (dist_c < 1.6 * radius) & (rel @ axis > 0.2 * radius)
             if np.count_nonzero(on_cap) < 6:
                 break
+            if previous is not None and np.array_equal(on_cap, previous):
+                break          # the same cap points: the fit would repeat the last one exactly
+            previous = on_cap
             fitted = _fit_circle(pts[on_cap], trim_px=1.0)
             if fitted is None or abs(fitted[1] - radius) >= 0.5 * radius \
                     or math.hypot(fitted[0][0] - guess[0], fitted[0][1] - guess[1]) >= 0.6 * radius:
@@ -451,7 +455,8 @@ def _fit_circle(points: np.ndarray, trim_px: float | None = None):
     centre, radius = fit
     d = points - centre
     keep = np.abs(np.hypot(d[:, 0], d[:, 1]) - radius) <= trim_px
-    if np.count_nonzero(keep) < 6:
+    kept = np.count_nonzero(keep)
+    if kept < 6 or kept == len(points):    # nothing trimmed: the refit would be the same fit
         return fit
     return _kasa(points[keep])
 
@@ -459,13 +464,14 @@ def _fit_circle(points: np.ndarray, trim_px: float | None = None):
 def _kasa(points: np.ndarray):
     """Kasa's algebraic fit in closed form (centred sums, a 2 x 2 solve; Bullock's notes)."""
     n = len(points)
-    mean = points.sum(axis=0) / n
+    mean = np.add.reduce(points, axis=0) / n
     d = points - mean                                  # centred (u, v)
-    s = np.einsum("ij,ij->i", d, d)                    # u^2 + v^2
-    # all the sums in two small products: [[uu, uv], [uv, vv]] and [sum u s, sum v s]
+    # all the sums in two small products: [[uu, uv], [uv, vv]] and
+    # [[sum u^3, sum u^2 v], [sum v^2 u, sum v^3]]
     (uu, uv), (_, vv) = (d.T @ d).tolist()
-    su, sv = (s @ d).tolist()
-    bu, bv = 0.5 * su, 0.5 * sv
+    (uuu, uuv), (vvu, vvv) = ((d * d).T @ d).tolist()
+    bu = 0.5 * (uuu + vvu)
+    bv = 0.5 * (vvv + uuv)
     det = uu * vv - uv * uv
     if det <= 1e-12 * (uu + vv) ** 2:               # collinear points: no circle
         return None

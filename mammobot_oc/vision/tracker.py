@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import cv2
 import numpy as np
 
 from .camera import StereoCalibration
@@ -101,6 +102,7 @@ class StereoTracker:
         self._triangulator = PointTriangulator(calibration)
         self._R_t = np.ascontiguousarray(calibration.R.T)
         self._focal = (float(calibration.left.K[0, 0]), float(calibration.right.K[0, 0]))
+        self._zero3 = np.zeros(3)
         self.reset()
 
     def reset(self) -> None:
@@ -253,7 +255,9 @@ class StereoTracker:
         # hidden in one view is short in that view only. Per view: measured half-extent over
         # (predicted projected half-length + the marker's half-width seen at that depth), the
         # half-width (m) being the mean of the two views' (a hidden part narrows one of them)
-        ends_l, ends_r = cal.project(np.array([centre - half * direction, tip]))
+        ends = np.array([centre - half * direction, tip])
+        ends_l = self._project(cal.left, ends)
+        ends_r = self._project(cal.right, ends @ self._R_t + cal.T)
         z_l = float(centre[2])
         z_r = float((cal.R @ centre + cal.T)[2])
         f_l, f_r = self._focal
@@ -275,6 +279,12 @@ class StereoTracker:
             self._forget("sheath")
             return _NAN3, f"sheath tip fails the epipolar check ({epi:.2f} px)", epi
         return point, "", epi
+
+    def _project(self, camera, points: np.ndarray) -> np.ndarray:
+        """:meth:`CameraModel.project` of points in that camera's frame, with the zero pose
+        vectors allocated once."""
+        px, _ = cv2.projectPoints(points, self._zero3, self._zero3, camera.K, camera.dist)
+        return px.reshape(-1, 2)
 
     def _forget(self, kind: str) -> None:
         self._predicted[kind] = [None, None]
@@ -306,6 +316,9 @@ def _marker_direction(R_t: np.ndarray, xl: np.ndarray, xr: np.ndarray,
         norm = math.sqrt(n @ n)
         if norm > 1e-12:
             n /= norm
-            A += w * np.outer(n, n)
-    d = np.linalg.solve(A + _DIRECTION_PRIOR_I, _DIRECTION_PRIOR * rough)
+            A += w * (n[:, None] * n)          # w n n^T
+    # A + lam I is symmetric positive definite (A is a sum of outer products)
+    _, d = cv2.solve(A + _DIRECTION_PRIOR_I, (_DIRECTION_PRIOR * rough).reshape(3, 1),
+                     flags=cv2.DECOMP_CHOLESKY)
+    d = d.ravel()
     return d / math.sqrt(d @ d)

@@ -42,7 +42,7 @@ class PointTriangulator:
         line of its normalised left point (N x 2)."""
         # l_r = E (x_l, 1), one row per point; the residual is l_r . (x_r, 1)
         lines = xl @ self._Et[:2] + self._Et[2]
-        num = np.abs(np.sum(lines[:, :2] * xr, axis=1) + lines[:, 2])
+        num = np.abs(np.add.reduce(lines[:, :2] * xr, axis=1) + lines[:, 2])
         den = np.hypot(lines[:, 0], lines[:, 1])
         return self._f_right * num / np.maximum(den, 1e-15)
 
