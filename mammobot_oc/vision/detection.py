@@ -75,7 +75,7 @@ def check_image(image, expected_size: tuple[int, int] | None, name: str) -> np.n
 
 
 def _window(centre, half: int, width: int, height: int) -> tuple[int, int, int, int]:
-    cx, cy = int(round(centre[0])), int(round(centre[1]))
+    cx, cy = round(float(centre[0])), round(float(centre[1]))   # half to even, as before
     return max(cx - half, 0), max(cy - half, 0), min(cx + half, width), min(cy + half, height)
 
 

@@ -116,7 +116,8 @@ class StereoTracker:
         cfg = self.config
         last = self._accepted[kind]
         if last is not None and cfg.gate_window > 0 and 0.0 <= t - last[0] <= cfg.gate_window:
-            jump = float(np.linalg.norm(point - last[1]))
+            step = point - last[1]
+            jump = math.sqrt(step @ step)        # what np.linalg.norm computes, minus its wrapper
             limit = cfg.max_tip_speed * (t - last[0]) + cfg.gate_margin
             if jump > limit:
                 return (f"{kind} tip jumped {jump * 1e3:.2f} mm in {(t - last[0]) * 1e3:.1f} ms "
