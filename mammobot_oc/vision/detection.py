@@ -92,9 +92,10 @@ def _copy(window: np.ndarray) -> np.ndarray:
     """A contiguous copy of an image window.
 
     Why: a camera frame is usually not in the cache. NumPy copies a window row by row at memory
-    speed, whereas OpenCV's per-pixel kernels (``extractChannel``, ``cvtColor``) stall on every
-    cache miss when they read the strided window of a cold frame; copying first and converting the
-    copy measured 2-3 times cheaper on 128 px windows of 1280x720 frames (same pixels, same result).
+    speed, whereas OpenCV's per-pixel kernels (``extractChannel``, ``cvtColor``) stall on the
+    cache misses when they read the strided window of a cold frame. On 128 px windows of 400
+    different 1280x720 frames, copy + ``extractChannel`` took 15 us against 38 us directly, and
+    copy + ``cvtColor`` 26 us against 52 us (same pixels, same result).
     """
     return np.ascontiguousarray(window)
 

@@ -46,7 +46,7 @@ _MARKER_CAP_ALLOWANCE_M = 1.5e-3
 #: predicted length: over 40 unobstructed workspace shapes it stayed within 0.91-1.10 (1280x720)
 #: and 0.93-1.13 (640x360), while a distal end hidden in one view gave 0.61-0.83.
 _EXTENT_MISMATCH_MAX = 0.15
-#: Weight of the rough direction in :func:`_marker_direction` (``lam``), and times the identity.
+#: ``lam`` of :func:`_marker_direction`, the weight of the rough direction, and ``lam I``.
 _DIRECTION_PRIOR = 0.02
 _DIRECTION_PRIOR_I = _DIRECTION_PRIOR * np.eye(3)
 _DIRECTION_PRIOR_I.setflags(write=False)
