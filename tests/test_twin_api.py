@@ -201,10 +201,16 @@ def test_yaml_round_trip_and_unknown_keys(tmp_path, params):
         params.with_value("tendon.nothing", 1.0)
 
 
-def test_every_default_states_its_source():
+def test_every_default_states_its_source(params):
+    # the groups' classes from the instance: with postponed annotations a field's ``type`` is
+    # only its name as a string, so iterating over it would check nothing
+    rows = 0
     for group in dataclasses.fields(TwinParams):
-        for row in group.type.describe() if isinstance(group.type, type) else []:
+        for row in type(getattr(params, group.name)).describe():
             assert row["source"], f"{group.name}.{row['name']} has no source"
+            rows += 1
+    assert rows == sum(len(dataclasses.fields(getattr(params, g.name)))
+                       for g in dataclasses.fields(TwinParams))
 
 
 def test_sampler_draws_inside_the_ranges_deterministically(params):
