@@ -205,7 +205,12 @@ def test_compiled_and_interpreted_functions_agree(tmp_path):
     # rounding differs (about 1e-16), amplified by M3's conditioning (EI_c-E_t correlation 0.9999,
     # condition number about 1e8), so the optima agree to about 1e-8: 1e-7 leaves a margin
     np.testing.assert_allclose(fast.values, slow.values, rtol=1e-7)
-    assert problem.compiled in (True, False)   # False only on a machine without a C compiler
+    # the compiled path is taken whenever a C compiler is there (else the test compares two
+    # interpreted fits), and compile=False never compiles
+    from mammobot_oc.identification.compiled import compiler
+    assert problem.compiled == (compiler() is not None)
+    assert not least_squares_problem(get_model("M3", ds.robot), len(ds), "curvature",
+                                     False).compiled
 
 
 @pytest.mark.parametrize("name", ["K2", "M2", "MC"])
