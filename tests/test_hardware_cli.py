@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mammobot_oc.cli import main
-from mammobot_oc.hardware import Command, RigConfig, SimExecutor
+from mammobot_oc.hardware import Command, EmulatorConfig, EmulatorProcess, RigConfig, SimExecutor
 from mammobot_oc.hardware.teleop import command_for_key, read_keys
 
 DEG = math.pi / 180
@@ -49,6 +49,17 @@ def test_rig_check_bad_config_is_one_line_error(tmp_path, capsys):
 def test_rig_check_missing_port_is_one_line_error(capsys):
     assert main(["rig", "check", "--port", "/dev/does-not-exist"]) == 1
     assert "cannot open Dynamixel port '/dev/does-not-exist'" in capsys.readouterr().err
+
+
+def test_rig_teleop_servo_timeouts_are_one_line_error(tmp_path, capsys):
+    # servos that do not answer (here: a Protocol 1.0 bus, a Protocol 2.0 configuration)
+    with EmulatorProcess(EmulatorConfig(protocol=1.0)) as emu:
+        code = main(["rig", "teleop", "--config", str(_short_config(tmp_path, protocol=2)),
+                     "--port", emu.port])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert f"mammobot-oc: error: rig teleop on {emu.port}: ping ID 1" in err and "no status packet" in err
+    assert "Traceback" not in err
 
 
 def _cli(*args):

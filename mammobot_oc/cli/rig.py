@@ -12,8 +12,8 @@ import logging
 import sys
 import time
 
-from ..hardware import (DEFAULT_RIG_FILE, DynamixelExecutor, EmulatorProcess, check_rig,
-                        emulator_config_for, load_rig_config)
+from ..hardware import (DEFAULT_RIG_FILE, DynamixelExecutor, EmulatorProcess, HardwareError,
+                        check_rig, emulator_config_for, load_rig_config)
 from ..hardware.teleop import read_keys, run_teleop
 
 
@@ -77,8 +77,15 @@ def run_teleop_cli(args) -> int:
         with SimExecutor(rig) as executor:
             run_teleop(executor, read_keys(sys.stdin))
         return 0
-    with _port(args, rig) as port, DynamixelExecutor(rig, port=port) as executor:
-        run_teleop(executor, read_keys(sys.stdin))
+    where = "the emulator" if args.emulate else (args.port or rig.bus.port)
+    try:
+        with _port(args, rig) as port, DynamixelExecutor(rig, port=port) as executor:
+            run_teleop(executor, read_keys(sys.stdin))
+    except HardwareError as exc:
+        # open() failed (servo timeouts, wrong model, pressure device missing): one line, like
+        # the configuration and port errors that cli.main reports
+        print(f"mammobot-oc: error: rig teleop on {where}: {exc}", file=sys.stderr)
+        return 1
     return 0
 
 
