@@ -1,6 +1,7 @@
 """The unmodified dynamixel-sdk against the pty emulator, on both protocols: every bus operation the
 executor uses, the duty cycle as the emulator recorded it, injected faults, watchdog and limits."""
 
+import dataclasses
 import logging
 import math
 import re
@@ -361,6 +362,17 @@ def test_wrong_model_is_refused_at_open(emulator, protocol):
     emulator.poke(2, "model_number", 1020)
     with pytest.raises(Exception, match=r"tendon \(ID 2\): model number 1020"):
         DynamixelExecutor(_rig(protocol), port=emulator.port).open()
+
+
+def test_failed_open_leaves_torque_off(protocol, caplog):
+    # the servos answer, the pressure device does not: open fails after the servos were set up
+    rig = _rig(protocol)
+    config = dataclasses.replace(emulator_config_for(rig), pressure_id=None)
+    with EmulatorProcess(config) as emu:
+        with caplog.at_level(logging.ERROR), pytest.raises(CommError, match="ping ID 20"):
+            DynamixelExecutor(rig, port=emu.port).open()
+        assert all(s["torque_enable"] == 0 for s in emu.state()["servos"].values())
+    assert "open failed; could not vent" in caplog.text
 
 
 def test_rig_check_reads_everything(emulator, protocol):

@@ -56,6 +56,21 @@ class DynamixelExecutor(CycleExecutor):
                 raise HardwareError(f"{axis} (ID {ax.id}): model number {model}, expected "
                                     f"{table.model_number} for an {table.name}; check bus.protocol "
                                     "and the IDs in the rig configuration")
+        # from here on opening changes the servos' state (and they may still have torque on from an
+        # earlier session): a failure ends vented with torque off, as a fault does
+        try:
+            angles = self._setup_devices()
+        except BaseException:
+            for failure in self._vent_and_torque_off():
+                log.error("open failed; %s", failure)
+            raise
+        log.info("opened %s on %s: axes %s, pressure device %s", table.name, self.port,
+                 dict(zip(self.axes, self.ids)), cfg.pressure.id if self.regulator else "none")
+        return angles
+
+    def _setup_devices(self) -> AxisAngles:
+        """Modes, return delay, status level, speed; goals = present; torque on; pressure device."""
+        bus, table, cfg = self.bus, self.table, self.config
         speed_reg = table[table.speed_register]
         rpm_per_rad_s = 60.0 / (2 * math.pi)
         for axis in self.axes:
@@ -84,8 +99,6 @@ class DynamixelExecutor(CycleExecutor):
             bus.write(cfg.axis(axis).id, table["torque_enable"], 1)
         if self.regulator is not None:
             self.regulator.setup(cfg.pressure.bridge_watchdog)
-        log.info("opened %s on %s: axes %s, pressure device %s", table.name, self.port,
-                 dict(zip(self.axes, self.ids)), cfg.pressure.id if self.regulator else "none")
         return angles
 
     def _close_backend(self) -> None:
