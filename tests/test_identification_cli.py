@@ -106,3 +106,45 @@ def test_study_script_runs_on_user_data(tmp_path, user_csv):
                            "--models", "M2", "MC"], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert list(pd.read_csv(out / "table2.csv")["model"]) == ["M2", "MC"]
+
+
+@pytest.mark.parametrize("text, message", [
+    ("models: [K1\n", r"c\.yaml: not valid YAML"),
+    ("- K1\n", r"c\.yaml: expected a mapping"),
+    ("models: K1\n", r"c\.yaml: StudyConfig\.models must be a list of model names"),
+    ("models: []\n", r"c\.yaml: StudyConfig\.models is empty"),
+    ("models: [K1, X9]\n", r"c\.yaml: StudyConfig\.models: unknown model 'X9'"),
+    ("models: [M2, M2]\n", r"c\.yaml: StudyConfig\.models: 'M2' is listed twice"),
+    ("data: 5\n", r"c\.yaml: StudyConfig\.data must be a path"),
+    ("out: null\n", r"c\.yaml: StudyConfig\.out must be a path"),
+    ("figure: 'no'\n", r"c\.yaml: StudyConfig\.figure must be true or false"),
+    ("consistent: [1]\n", r"c\.yaml: consistent: expected a mapping"),
+])
+def test_bad_study_config_is_a_one_line_error_before_any_fit(tmp_path, monkeypatch, capsys, text,
+                                                             message):
+    import re
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "c.yaml").write_text(text)
+    code = main(["identify", "--config", "c.yaml", "--no-figure"])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert re.search("mammobot-oc: error: " + message, err), err
+    assert "Traceback" not in err and "fitting" not in err     # rejected before any work
+    assert not (tmp_path / "results").exists()
+
+
+def test_unknown_model_on_the_command_line_fails_before_fitting(tmp_path, user_csv, capsys):
+    code = main(["identify", "--data", str(user_csv), "--out", str(tmp_path / "o"),
+                 "--models", "K1", "X9"])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "unknown model 'X9'; registered models: K1" in err and "fitting" not in err
+
+
+def test_nothing_to_fit_is_an_error_not_an_empty_table(tmp_path, user_csv, capsys):
+    frame = pd.read_csv(user_csv).drop(columns=["delta_s_mm"])
+    path = tmp_path / "no_delta.csv"
+    save_curvature_dataset(frame, path, robot=load_robot_params(warn=False))
+    code = main(["identify", "--data", str(path), "--out", str(tmp_path / "o"), "--models", "M3"])
+    assert code == 1
+    assert "no_delta.csv: none of the models M3 could be fitted" in capsys.readouterr().err

@@ -19,8 +19,9 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from ..models import model_names
 from ..models.consistent import CONSISTENT_NAME, ConsistentSettings, build_consistent
-from ..params import load_robot_params
+from ..params import load_robot_params, load_yaml_mapping
 from .datasets import CurvatureDataset, load_curvature_dataset
 from .fitter import FitOptions, fit_model, reject_unknown_keys
 from .results import FitResult, results_frame
@@ -64,22 +65,61 @@ class StudyConfig:
     #: ``tendon_path: 0.5 m`` measured on your rig)
     consistent: dict = dataclasses.field(default_factory=dict)
 
+    def __post_init__(self):
+        for name in ("data", "out"):
+            value = getattr(self, name)
+            if (value is None and name == "data") or (isinstance(value, (str, Path)) and
+                                                      str(value).strip()):
+                continue
+            raise ValueError(f"StudyConfig.{name} must be a path"
+                             f"{' or null (the shipped dataset)' if name == 'data' else ''}, "
+                             f"got {value!r}")
+        if isinstance(self.models, str) or not isinstance(self.models, (tuple, list)):
+            raise ValueError(f"StudyConfig.models must be a list of model names (e.g. [K1, M2]), "
+                             f"got {self.models!r}")
+        known = model_names()
+        if not self.models:
+            raise ValueError(f"StudyConfig.models is empty; give at least one of {', '.join(known)}")
+        for i, name in enumerate(self.models):
+            if name not in known:
+                raise ValueError(f"StudyConfig.models: unknown model {name!r}; registered models: "
+                                 f"{', '.join(known)}")
+            if name in self.models[:i]:
+                raise ValueError(f"StudyConfig.models: {name!r} is listed twice")
+        for name in ("fit_k2_offset", "figure"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"StudyConfig.{name} must be true or false, got "
+                                 f"{getattr(self, name)!r}")
+        if not isinstance(self.options, FitOptions):
+            raise ValueError(f"StudyConfig.options must be FitOptions, got "
+                             f"{type(self.options).__name__}")
+        if not isinstance(self.consistent, dict):
+            raise ValueError(f"StudyConfig.consistent must be a mapping of ConsistentSettings "
+                             f"keys with units, got {self.consistent!r}")
+
     @classmethod
     def from_yaml(cls, path: str | Path) -> "StudyConfig":
-        text = Path(path).read_text()
-        return cls.from_dict(yaml.safe_load(text) or {}, source=str(path))
+        # one reader for every YAML file: syntax errors and non-mappings name the file
+        return cls.from_dict(load_yaml_mapping(path), source=str(path))
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<config>") -> "StudyConfig":
         data = dict(reject_unknown_keys(cls, data, source))
         if "options" in data:
             data["options"] = FitOptions.from_dict(data["options"] or {}, f"{source}: options")
-        if "models" in data:
+        if isinstance(data.get("models"), list):
             data["models"] = tuple(data["models"])
         if "consistent" in data:
-            data["consistent"] = dict(data["consistent"] or {})
+            consistent = data["consistent"] or {}
+            if not isinstance(consistent, dict):
+                raise ValueError(f"{source}: consistent: expected a mapping of ConsistentSettings "
+                                 f"keys with units, got {type(consistent).__name__}")
+            data["consistent"] = dict(consistent)
             ConsistentSettings.from_dict(data["consistent"], source=f"{source}: consistent")
-        return cls(**data)
+        try:
+            return cls(**data)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
 
 
 def _table1_values() -> dict[str, float]:
@@ -268,4 +308,7 @@ def run_table2(config: StudyConfig | None = None, *, dataset: CurvatureDataset |
             settings = ConsistentSettings.from_dict(config.consistent, source="consistent")
             model = build_consistent(dataset.robot, settings=settings)
         results.append(fit_model(model, dataset, config.options, progress=progress, **kwargs))
+    if not results:
+        raise ValueError(f"{dataset.source}: none of the models {', '.join(config.models)} could "
+                         f"be fitted (M3 needs the column 'delta_s_mm')")
     return Table2Study(dataset, tuple(results), config, time.perf_counter() - t0)
