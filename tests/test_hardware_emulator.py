@@ -319,6 +319,25 @@ def test_disconnect_ends_safe_through_the_bridge_watchdog(emulator, protocol, ca
         emulator.inject(Fault("reconnect"))
 
 
+def test_vanished_port_is_a_fault_not_a_dead_watchdog(emulator, protocol, caplog):
+    # the pty disappears under an open executor, as a USB cable pulled out: the SDK's port calls
+    # then raise termios.error / SerialException, which must become a fault like any other
+    ex = DynamixelExecutor(_rig(protocol), port=emulator.port)
+    ex.open()
+    try:
+        emulator._process.kill()
+        emulator._process.wait(WAIT_S)
+        with caplog.at_level(logging.ERROR):
+            _wait_for(lambda: ex.state == "faulted", "the idle read-back to fault")
+        assert "serial port" in ex.fault_reason
+        assert ex._watchdog.is_alive()
+        with pytest.raises(ExecutorFaulted):
+            ex.apply(Command(insert_m=1.0))
+    finally:
+        ex.close()                                  # must not raise, and must release the port
+    assert not ex.bus.is_open and ex.state == "closed"
+
+
 def test_interrupt_ends_safe(emulator, protocol, caplog):
     rig = _rig(protocol)
     calls = {"n": 0}

@@ -120,13 +120,15 @@ class CycleExecutor(abc.ABC):
             if self.state == "closed":
                 return
             # again after a safe stop too: a vent that failed then (bus cut) may get through now
-            failures = self._vent_and_torque_off()
-            for failure in failures:
-                log.error("close: %s", failure)
-            if not failures:
-                log.info("closed: pressure vented, torque off")
-            self._close_backend()
-            self.state = "closed"
+            try:
+                failures = self._vent_and_torque_off()
+                for failure in failures:
+                    log.error("close: %s", failure)
+                if not failures:
+                    log.info("closed: pressure vented, torque off")
+            finally:
+                self._close_backend()          # the port is released whatever the vent did
+                self.state = "closed"
 
     def __enter__(self):
         self.open()
@@ -187,7 +189,7 @@ class CycleExecutor(abc.ABC):
             try:
                 present = self._read_backend().angles
                 self._write_goals(present)
-            except HardwareError as exc:
+            except Exception as exc:              # called from the watchdog thread: never die
                 self.safe_stop(f"fault while holding ({reason}): {exc}")
                 return
             self._goals = present
@@ -225,7 +227,7 @@ class CycleExecutor(abc.ABC):
                 if self.state in ("ready", "holding"):
                     try:
                         self._heartbeat()
-                    except HardwareError as exc:
+                    except Exception as exc:       # anything: this thread must not die silently
                         self.safe_stop(f"fault while idle: {exc}")
                         continue
                 if self.state == "ready" and self.clock() - self._last_command_t > timeout:

@@ -27,6 +27,14 @@ import threading
 
 import dynamixel_sdk as sdk
 
+try:
+    import termios
+    # a vanished port (USB unplugged, emulator gone): pyserial raises SerialException (an
+    # OSError), and the SDK's clearPort lets termios.error (not an OSError) through
+    _PORT_ERRORS: tuple[type[BaseException], ...] = (OSError, termios.error)
+except ImportError:                       # Windows: no termios
+    _PORT_ERRORS = (OSError,)
+
 from .control_table import ControlTable, Register, decode_error
 from .errors import CommError, DeviceError
 
@@ -77,9 +85,17 @@ class DynamixelBus:
 
     def close(self) -> None:
         with self.lock:
-            if self._port is not None and self._port.is_open:
-                self._port.closePort()
-            self._port = None
+            try:
+                if self._port is not None and self._port.is_open:
+                    self._port.closePort()
+            except _PORT_ERRORS as exc:
+                log.warning("closing Dynamixel port %r: %s", self.port_name, exc)
+            finally:
+                self._port = None
+
+    def _port_error(self, what: str, dxl_id: int | None, exc: BaseException) -> CommError:
+        return CommError(f"{what}: serial port {self.port_name!r} failed ({type(exc).__name__}: {exc}); "
+                         "is the USB cable still connected?", device_id=dxl_id)
 
     def _require_open(self):
         if not self.is_open:
@@ -97,10 +113,13 @@ class DynamixelBus:
         with self.lock:
             for k in range(tries):
                 self._port.is_using = False          # a failed attempt may leave the flag set
-                value, result, error = attempt()
-                if result == sdk.COMM_SUCCESS:
-                    if error:
+                try:
+                    value, result, error = attempt()
+                    if result == sdk.COMM_SUCCESS and error:
                         raise self._device_error(what, dxl_id, error)
+                except _PORT_ERRORS as exc:          # not retried: the port itself is gone
+                    raise self._port_error(what, dxl_id, exc) from exc
+                if result == sdk.COMM_SUCCESS:
                     return value
                 text = self._ph.getTxRxResult(result)
                 if result not in _RETRYABLE:
@@ -151,11 +170,15 @@ class DynamixelBus:
         self._require_open()
         fn = {1: self._ph.write1ByteTxOnly, 2: self._ph.write2ByteTxOnly,
               4: self._ph.write4ByteTxOnly}[reg.size]
+        what = f"write {reg.name} = {value} to ID {dxl_id}"
         with self.lock:
             self._port.is_using = False
-            result = fn(self._port, dxl_id, reg.address, reg.to_raw(value))
+            try:
+                result = fn(self._port, dxl_id, reg.address, reg.to_raw(value))
+            except _PORT_ERRORS as exc:
+                raise self._port_error(what, dxl_id, exc) from exc
         if result != sdk.COMM_SUCCESS:
-            raise CommError(f"write {reg.name} = {value} to ID {dxl_id}: "
+            raise CommError(f"{what}: "
                             f"{self._ph.getTxRxResult(result)}", device_id=dxl_id, result=result)
 
     # ------------------------------------------------------------------ group transactions
@@ -168,7 +191,10 @@ class DynamixelBus:
                 raw = reg.to_raw(value)
                 group.addParam(dxl_id, list(raw.to_bytes(reg.size, "little")))
             self._port.is_using = False
-            result = group.txPacket()
+            try:
+                result = group.txPacket()
+            except _PORT_ERRORS as exc:
+                raise self._port_error(f"sync write {reg.name} to IDs {list(values)}", None, exc) from exc
         if result != sdk.COMM_SUCCESS:
             raise CommError(f"sync write {reg.name} to IDs {list(values)}: "
                             f"{self._ph.getTxRxResult(result)}", result=result)
