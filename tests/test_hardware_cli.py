@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mammobot_oc.cli import main
-from mammobot_oc.hardware import Command, EmulatorConfig, EmulatorProcess, RigConfig, SimExecutor
+from mammobot_oc.hardware import Command, CommError, EmulatorConfig, EmulatorProcess, RigConfig, SimExecutor
 from mammobot_oc.hardware.teleop import command_for_key, read_keys
 
 DEG = math.pi / 180
@@ -148,3 +148,29 @@ def test_sim_executor_safe_stop_vents_the_twin():
         assert ex.read().vented and ex.read().pressure_abs == pytest.approx(101325.0)
         with pytest.raises(Exception, match="stopped safely"):
             ex.apply(Command(insert_m=1.0))
+
+
+@pytest.mark.parametrize("error, logged", [
+    (CommError("read back: no status packet"), "safe stop: fault during the read-back after the cycle"),
+    (KeyboardInterrupt(), "safe stop: interrupted (Ctrl-C) during the read-back after the cycle"),
+    (RuntimeError("unforeseen"), "safe stop: fault during the read-back after the cycle: unforeseen"),
+])
+def test_fault_in_the_final_read_back_ends_safe(monkeypatch, caplog, error, logged):
+    # the read-back that ends apply() runs with the sheath pressurised: a fault or Ctrl-C there
+    # must vent and drop torque like one during a phase
+    with SimExecutor(RigConfig()) as ex:
+        read_backend = ex._read_backend
+        calls = {"n": 0}
+
+        def failing_once():
+            calls["n"] += 1
+            if calls["n"] == 1:
+                raise error
+            return read_backend()
+        monkeypatch.setattr(ex, "_read_backend", failing_once)
+        with caplog.at_level("ERROR"), pytest.raises(type(error)):
+            ex.apply(Command(insert_m=1.0))
+        assert logged in caplog.text
+        assert ex.state == "faulted"
+        report = ex.read()
+        assert report.vented and report.pressure_abs == pytest.approx(101325.0)

@@ -147,9 +147,10 @@ class CycleExecutor(abc.ABC):
             self._held_notes.clear()
             self.state = "ready"
             records = []
-            phase = None
+            where = "-"
             try:
                 for phase in plan.phases:
+                    where = f"phase {phase.name}"
                     t0 = self.clock()
                     self._set_pressure(phase.pressure_abs)
                     self._pressure_setpoint = phase.pressure_abs
@@ -158,15 +159,17 @@ class CycleExecutor(abc.ABC):
                     self._wait_phase(t0 + phase.duration)
                     records.append(PhaseRecord(phase.name, t0, self.clock(), phase.pressure_abs,
                                                phase.goals))
+                # the read-back is part of the command: the actuators are still pressurised
+                where = "the read-back after the cycle"
+                return self._report(tuple(records), tuple(notes))
             except KeyboardInterrupt:
-                self.safe_stop(f"interrupted (Ctrl-C) during phase {phase.name if phase else '-'}")
+                self.safe_stop(f"interrupted (Ctrl-C) during {where}")
                 raise
-            except HardwareError as exc:
-                self.safe_stop(f"fault during phase {phase.name if phase else '-'}: {exc}")
+            except Exception as exc:           # a fault, or anything unforeseen mid-cycle
+                self.safe_stop(f"fault during {where}: {exc}")
                 raise
             finally:
                 self._last_command_t = self.clock()
-            return self._report(tuple(records), tuple(notes))
 
     def read(self) -> ActuatorReport:
         """What the actuators are doing now (no motion commanded)."""
