@@ -148,3 +148,16 @@ def test_nothing_to_fit_is_an_error_not_an_empty_table(tmp_path, user_csv, capsy
     code = main(["identify", "--data", str(path), "--out", str(tmp_path / "o"), "--models", "M3"])
     assert code == 1
     assert "no_delta.csv: none of the models M3 could be fitted" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--folds", "1"], "cv_folds must be 0 (no cross-validation) or at least 2, got 1"),
+    (["--folds", "-2"], "cv_folds must be a non-negative integer, got -2"),
+    (["--multistart", "-1"], "multistart must be a non-negative integer"),
+])
+def test_nonsense_numbers_on_the_command_line_are_one_line_errors(tmp_path, user_csv, capsys,
+                                                                  args, message):
+    code = main(["identify", "--data", str(user_csv), "--out", str(tmp_path / "o"), *args])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert message in err and "fitting" not in err

@@ -182,6 +182,38 @@ def test_options_reject_unknown_and_bad_settings():
         FitOptions(bounds={"E_t": (5.0, 1.0)})
 
 
+@pytest.mark.parametrize("settings, message", [
+    ({"cv_folds": 1}, r"cv_folds must be 0 \(no cross-validation\) or at least 2"),
+    ({"max_iter": 0}, r"max_iter must be at least 1"),
+    ({"confidence": "high"}, r"confidence must be a non-negative number, got 'high'"),
+    ({"xtol": "abc"}, r"xtol must be a non-negative number"),
+    ({"bounds": {"E_t": 5}}, r"bounds\['E_t'\] must be \(low, high\)"),
+    ({"bounds": {"E_t": ["a", "b"]}}, r"bounds\['E_t'\] must be \(low, high\)"),
+    ({"bounds": [1, 2]}, r"bounds must map parameter names"),
+    ({"start": {"E_t": "abc"}}, r"start\['E_t'\] must be positive"),
+])
+def test_bad_option_values_are_clear_errors_naming_the_source(settings, message):
+    with pytest.raises(ValueError, match=r"^cfg\.yaml: options: FitOptions\." + message):
+        FitOptions.from_dict(settings, "cfg.yaml: options")
+
+
+def test_numbers_yaml_reads_as_text_are_accepted():
+    # YAML 1.1 reads 1e8 (no decimal point) as the string '1e8'
+    opts = FitOptions.from_dict({"xtol": "1e-12", "bounds": {"E_t": ["1e8", "1e12"]},
+                                 "start": {"E_t": "3e10"}})
+    assert (opts.xtol, opts.bounds["E_t"], opts.start["E_t"]) == (1e-12, (1e8, 1e12), 3e10)
+
+
+def test_without_cross_validation_there_is_no_held_out_error(tmp_path):
+    ds = make_dataset(tmp_path, "MC", [3e-4, 4e10], noise=0.3)
+    result = fit_model("MC", ds, FitOptions(cv_folds=0))
+    # the training error must not be reported as a held-out one
+    assert result.cv_folds == 0 and math.isnan(result.cv_mae) and math.isnan(result.cv_rmse)
+    assert result.mae > 0.0
+    assert "no cross-validation" in result.table()
+    assert json.loads(result.to_json())["errors_per_m"]["cv_mae"] is None
+
+
 def test_bounds_for_a_parameter_that_is_not_free(tmp_path):
     ds = make_dataset(tmp_path, "M2", [3e-4, 4e10])
     with pytest.raises(ValueError, match="'E_c', which is not a free parameter"):

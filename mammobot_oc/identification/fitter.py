@@ -79,7 +79,7 @@ class FitOptions:
         Iteration limit; step tolerance on ``z`` (relative to ``1 + |z|``); projected-gradient
         tolerance relative to the initial cost.
     cv_folds : int
-        k of k-fold cross-validation (0 or 1: none).
+        k of k-fold cross-validation, at least 2 (0: none; the held-out errors are then NaN).
     confidence : float
         Level of the intervals.
     seed : int
@@ -116,22 +116,64 @@ class FitOptions:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
                 raise ValueError(f"FitOptions.{name} must be a non-negative integer, got {value!r}")
+        if self.max_iter < 1:
+            raise ValueError(f"FitOptions.max_iter must be at least 1, got {self.max_iter!r}")
+        if self.cv_folds == 1:
+            # one fold holds out every row and trains on none
+            raise ValueError("FitOptions.cv_folds must be 0 (no cross-validation) or at least 2, "
+                             "got 1")
+        for name in ("confidence", "xtol", "gtol"):
+            value = getattr(self, name)
+            if not _is_number(value) or value < 0.0:
+                raise ValueError(f"FitOptions.{name} must be a non-negative number, got {value!r}")
         if not 0.0 < self.confidence < 1.0:
             raise ValueError(f"FitOptions.confidence must lie in (0, 1), got {self.confidence!r}")
+        for what in ("bounds", "start"):
+            if not isinstance(getattr(self, what), dict):
+                raise ValueError(f"FitOptions.{what} must map parameter names to values (SI), got "
+                                 f"{getattr(self, what)!r}")
         for name, pair in self.bounds.items():
-            if len(pair) != 2 or not 0.0 < float(pair[0]) < float(pair[1]):
+            if (not isinstance(pair, (tuple, list)) or len(pair) != 2
+                    or not all(_is_number(v) for v in pair)
+                    or not 0.0 < float(pair[0]) < float(pair[1])):
                 raise ValueError(f"FitOptions.bounds[{name!r}] must be (low, high) with "
                                  f"0 < low < high (SI), got {pair!r}")
         for name, value in self.start.items():
-            if not float(value) > 0.0:
+            if not _is_number(value) or not float(value) > 0.0:
                 raise ValueError(f"FitOptions.start[{name!r}] must be positive (SI), got {value!r}")
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "<options>") -> "FitOptions":
         data = dict(reject_unknown_keys(cls, data, source, "fit option"))
-        if "bounds" in data:
-            data["bounds"] = {k: tuple(float(x) for x in v) for k, v in data["bounds"].items()}
-        return cls(**data)
+        # YAML 1.1 reads 1e8 (no dot) as text: numbers written that way are converted here
+        for name in ("confidence", "xtol", "gtol"):
+            if name in data:
+                data[name] = _yaml_float(data[name])
+        if isinstance(data.get("bounds"), dict):
+            data["bounds"] = {k: tuple(_yaml_float(x) for x in v) if isinstance(v, list) else v
+                              for k, v in data["bounds"].items()}
+        if isinstance(data.get("start"), dict):
+            data["start"] = {k: _yaml_float(v) for k, v in data["start"].items()}
+        try:
+            return cls(**data)
+        except ValueError as exc:
+            raise ValueError(f"{source}: {exc}") from None
+
+
+def _yaml_float(value):
+    """``value`` as a float if it is text that reads as a number (``"1e8"``), else unchanged."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            return value
+    return value
+
+
+def _is_number(value) -> bool:
+    """A real, finite number (not a bool, not text)."""
+    return (not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+            and math.isfinite(float(value)))
 
 
 def reject_unknown_keys(cls, data, source: str, what: str = "key") -> dict:
@@ -642,8 +684,8 @@ def _cross_validate(problem, p_ref, data, z_full, lo, hi, options, dataset):
     k = min(options.cv_folds, n // 2)
     kappa_meas = dataset.kappa
     if k < 2:
-        kappa = np.asarray(problem.evaluate(z_full, p_ref, data, ca.DM.ones(1, n))[5]).ravel()
-        return kappa - kappa_meas, 0
+        # no cross-validation: there is no held-out error (the training error is not one)
+        return np.full(n, math.nan), 0
     fold = fold_assignment(n, k, options.seed)
     held_out = np.empty(n)
     for i in range(k):

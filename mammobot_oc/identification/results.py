@@ -67,7 +67,7 @@ class FitResult:
     Parameter arrays are in the order of ``names`` (SI, units in ``units``). ``stderr`` comes from
     the Gauss-Newton covariance ``sigma^2 (J^T J)^-1``; ``ci95_low/high`` are the Wald intervals
     of ``log p`` (``value * exp(-/+ t(0.975, dof) stderr / value)``), always positive. Errors are in curvature (1/m): ``mae``/``rmse`` on the training data,
-    ``cv_mae``/``cv_rmse`` on the held-out folds of k-fold cross-validation.
+    ``cv_mae``/``cv_rmse`` on the held-out folds of k-fold cross-validation (NaN without it).
     """
 
     model: str
@@ -207,9 +207,10 @@ class FitResult:
                     for i in range(len(self.names)) for j in range(i + 1, len(self.names))))
         else:
             lines.append("  no free parameters (evaluated as printed)")
+        held_out = (f"held-out ({self.cv_folds}-fold) MAE {self.cv_mae:.3f}, RMSE "
+                    f"{self.cv_rmse:.3f}" if self.cv_folds else "no cross-validation")
         lines.append(f"  curvature error [1/m]: MAE {self.mae:.3f}, RMSE {self.rmse:.3f}, "
-                     f"max {self.max_abs:.3f}; held-out ({self.cv_folds}-fold) MAE "
-                     f"{self.cv_mae:.3f}, RMSE {self.cv_rmse:.3f}")
+                     f"max {self.max_abs:.3f}; {held_out}")
         if not math.isnan(self.tip_rmse_mm):
             lines.append(f"  tip error: RMSE {self.tip_rmse_mm:.3f} mm")
         for sentence in self.verdict:
