@@ -245,8 +245,8 @@ def test_compiled_and_interpreted_functions_agree(tmp_path):
                                      False).compiled
 
 
-@pytest.mark.parametrize("name", ["K2", "M2", "MC"])
-def test_fused_loop_takes_the_python_loops_decisions(tmp_path, name):
+@pytest.mark.parametrize("name, max_iter", [("K2", 200), ("M2", 200), ("MC", 200), ("MC", 3)])
+def test_fused_loop_takes_the_python_loops_decisions(tmp_path, name, max_iter):
     import casadi as ca
 
     from mammobot_oc.identification.fitter import _bounds_and_reference, _levenberg_marquardt
@@ -259,7 +259,8 @@ def test_fused_loop_takes_the_python_loops_decisions(tmp_path, name):
         from mammobot_oc.identification.compiled import compiler
         assert compiler() is None
         return
-    options = FitOptions()
+    # max_iter 3 stops both loops at the limit (mid-chunk for the compiled one)
+    options = FitOptions(max_iter=max_iter)
     data, w = ca.DM(_data_matrix(problem, ds)), ca.DM.ones(1, len(ds))
     p_ref, lo, hi, _, _ = _bounds_and_reference(model, options)
     z0 = np.log(np.array(truth) / p_ref) + 0.7
@@ -271,6 +272,7 @@ def test_fused_loop_takes_the_python_loops_decisions(tmp_path, name):
         problem._fused = chunk
     assert (fused.iterations, fused.evaluations, fused.message) == \
         (loop.iterations, loop.evaluations, loop.message)
+    assert fused.iterations <= max_iter
     # the same arithmetic in generated C and in numpy: the iterates differ by rounding only
     np.testing.assert_allclose(fused.z, loop.z, rtol=1e-9, atol=1e-12)
 

@@ -431,7 +431,7 @@ def _levenberg_marquardt(problem, z0, p_ref, data, w, lo, hi, options: FitOption
 def _levenberg_marquardt_fused(chunk, z, p_ref, data, w, lo, hi, options):
     from .fused import CHUNK, NOT_FINITE, STOP_MESSAGES, initial_state, unpack
     state = initial_state(z)
-    tol = np.array([options.xtol, options.gtol])
+    tol = np.array([options.xtol, options.gtol, options.max_iter])
     # the first chunk spends one of its calls on the start, so one more chunk may be needed
     for _ in range(0, options.max_iter + CHUNK, CHUNK):
         state = np.asarray(chunk(state, p_ref, data, w, lo, hi, tol)).ravel()

@@ -65,7 +65,8 @@ def _symbols(problem):
     n = len(problem.model.free)
     lay = _layout(n)
     state = ca.MX.sym("state", lay["size"])
-    lo, hi, tol = ca.MX.sym("lo", n), ca.MX.sym("hi", n), ca.MX.sym("tol", 2)
+    # tol = [xtol, gtol, max_iter]: the iteration limit is the Python loop's, not a chunk's
+    lo, hi, tol = ca.MX.sym("lo", n), ca.MX.sym("hi", n), ca.MX.sym("tol", 3)
     return n, lay, [state, problem._p_ref, problem._data, problem._w, lo, hi, tol]
 
 
@@ -129,7 +130,8 @@ def _iterate(problem, relative_eps: float) -> ca.Function:
     pg = z_next - ca.fmin(ca.fmax(z_next - g_next, lo), hi)
     code = ca.if_else(code == 0, ca.if_else(ca.mmax(ca.fabs(pg)) <= gtol, 5, 0), code)
     z_next = ca.if_else(stop_pred, z, z_next)
-    nxt = ca.vertcat(z_next, cost_next, g_next, ca.vec(H_next), mu_next, nu_next, code > 0,
+    done = ca.logic_or(code > 0, iterations + 1 >= tol[2])
+    nxt = ca.vertcat(z_next, cost_next, g_next, ca.vec(H_next), mu_next, nu_next, done,
                      iterations + 1, evaluations + ca.if_else(stop_pred, 0, 1), code, 1.0, gtol)
     return ca.Function(f"{problem.normal_mx.name()}_lm", args, [nxt], _NAMES_IN, ["next_state"])
 
