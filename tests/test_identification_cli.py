@@ -161,3 +161,30 @@ def test_nonsense_numbers_on_the_command_line_are_one_line_errors(tmp_path, user
     assert code == 1
     err = capsys.readouterr().err
     assert message in err and "fitting" not in err
+
+
+def test_fig5_draws_the_model_that_was_fitted(tmp_path, user_csv, monkeypatch):
+    # MC fitted with its own settings (consistent: key) must be drawn with them, not the defaults
+    from mammobot_oc.identification import load_curvature_dataset, run_table2
+    from mammobot_oc.identification import plots
+    from mammobot_oc.models.consistent import ConsistentSettings, build_consistent
+    figures = []
+    monkeypatch.setattr(plots.plt, "close", figures.append)
+    ds = load_curvature_dataset(user_csv)
+    config = StudyConfig(models=("MC",), out=str(tmp_path / "o"),
+                         consistent={"tendon_path": "0 m", "drive_compliance": "0.05 mm/N"})
+    study = run_table2(config, dataset=ds)
+    study.write()
+    (fig,) = figures
+    result = study.result("MC")
+    line = next(ln for ln in fig.axes[0].get_lines() if ln.get_label() == "MC")
+    L_mm = np.unique(ds.frame["length_mm"]).min()                 # the first panel's length
+    P_kpa = np.unique(ds.frame["pressure_kpa_gauge"]).min()       # the labelled (first) style
+    fitted = build_consistent(ds.robot, settings=ConsistentSettings.from_dict(config.consistent))
+    grid_mm = line.get_xdata()
+    expected = fitted.curvature(L_mm * 1e-3, (L_mm - grid_mm) * 1e-3, P_kpa * 1e3,
+                                params=result.values)
+    np.testing.assert_allclose(line.get_ydata(), expected, rtol=1e-12)   # same Function, rounding
+    default = get_model("MC", ds.robot).curvature(L_mm * 1e-3, (L_mm - grid_mm) * 1e-3,
+                                                  P_kpa * 1e3, params=result.values)
+    assert np.max(np.abs(default - expected)) > 1.0          # the settings matter here (1/m)

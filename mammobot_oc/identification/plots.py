@@ -40,8 +40,17 @@ def _near(values: np.ndarray, centre: float, all_levels: np.ndarray) -> np.ndarr
     return nearest == centre
 
 
-def plot_fig5(dataset: CurvatureDataset, results, path: str | Path) -> Path:
-    """Draw the figure for ``results`` (FitResults) on ``dataset`` and save it as PNG."""
+def plot_fig5(dataset: CurvatureDataset, results, path: str | Path, models=None) -> Path:
+    """Draw the figure for ``results`` (FitResults) on ``dataset`` and save it as PNG.
+
+    ``models`` are the fitted :class:`~mammobot_oc.models.Model` objects in the order of
+    ``results``; without them each is rebuilt from the registry by name (default settings, so a
+    model fitted with other settings, such as MC's ``consistent:`` key, needs them passed).
+    """
+    if models is None:
+        models = [get_model(r.model, dataset.robot, free=r.names) for r in results]
+    if len(models) != len(results):
+        raise ValueError(f"plot_fig5: {len(models)} models for {len(results)} results")
     path = Path(path)
     frame = dataset.frame
     length_mm = frame["length_mm"].to_numpy(float)
@@ -66,8 +75,7 @@ def plot_fig5(dataset: CurvatureDataset, results, path: str | Path) -> Path:
                     label=f"data, {P:g} kPa" if col == 0 else None)
             grid_mm = np.linspace(0.0, disp_mm[rows].max(), 60)
             delta_s = (float(np.mean(dataset.delta_s[rows])) if dataset.has_delta_s else 0.0)
-            for j, r in enumerate(results):
-                model = get_model(r.model, dataset.robot, free=r.names)
+            for j, (r, model) in enumerate(zip(results, models)):
                 pred = model.curvature(L * 1e-3, (L - grid_mm) * 1e-3, P * 1e3, delta_s,
                                        params=r.values if r.names else None)
                 ax.plot(grid_mm, pred, _LINESTYLES[k], color=colours[j % len(colours)], lw=1.2,

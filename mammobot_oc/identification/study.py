@@ -23,7 +23,7 @@ from ..models import model_names
 from ..models.consistent import CONSISTENT_NAME, ConsistentSettings, build_consistent
 from ..params import load_robot_params, load_yaml_mapping
 from .datasets import CurvatureDataset, load_curvature_dataset
-from .fitter import FitOptions, fit_model, reject_unknown_keys
+from .fitter import FitOptions, _resolve_model, fit_model, reject_unknown_keys
 from .results import FitResult, results_frame
 
 __all__ = ["PAPER_TABLE_II_MAE_PER_M", "StudyConfig", "Table2Study", "run_table2",
@@ -136,6 +136,8 @@ class Table2Study:
     results: tuple[FitResult, ...]
     config: StudyConfig
     time_s: float
+    #: the fitted Models, in the order of ``results`` (MC with the study's settings), for the figure
+    models: tuple = ()
 
     def result(self, label: str) -> FitResult:
         for r in self.results:
@@ -276,7 +278,8 @@ class Table2Study:
                                             indent=1) + "\n")
         if self.config.figure:
             from .plots import plot_fig5
-            paths["fig5"] = plot_fig5(self.dataset, self.results, out / "fig5.png")
+            paths["fig5"] = plot_fig5(self.dataset, self.results, out / "fig5.png",
+                                      models=self.models or None)
         return paths
 
 
@@ -293,7 +296,7 @@ def run_table2(config: StudyConfig | None = None, *, dataset: CurvatureDataset |
         if name == "K2" and config.fit_k2_offset:
             jobs.append(("K2", {"free": ("r_o",), "label": "K2+r_o",
                                 "extra_label": "r_o fitted (a labelled extra, not in the paper)"}))
-    results = []
+    results, models = [], []
     t0 = time.perf_counter()
     for i, (name, kwargs) in enumerate(jobs, start=1):
         label = kwargs.get("label", name)
@@ -307,8 +310,11 @@ def run_table2(config: StudyConfig | None = None, *, dataset: CurvatureDataset |
         if name == CONSISTENT_NAME and config.consistent:
             settings = ConsistentSettings.from_dict(config.consistent, source="consistent")
             model = build_consistent(dataset.robot, settings=settings)
+        # resolved here so that the figure draws the very Model that was fitted
+        model = _resolve_model(model, dataset, kwargs.pop("free", None))
         results.append(fit_model(model, dataset, config.options, progress=progress, **kwargs))
+        models.append(model)
     if not results:
         raise ValueError(f"{dataset.source}: none of the models {', '.join(config.models)} could "
                          f"be fitted (M3 needs the column 'delta_s_mm')")
-    return Table2Study(dataset, tuple(results), config, time.perf_counter() - t0)
+    return Table2Study(dataset, tuple(results), config, time.perf_counter() - t0, tuple(models))
