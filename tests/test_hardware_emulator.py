@@ -338,6 +338,22 @@ def test_vanished_port_is_a_fault_not_a_dead_watchdog(emulator, protocol, caplog
     assert not ex.bus.is_open and ex.state == "closed"
 
 
+def test_bridge_watchdog_trip_is_a_fault_on_the_host(emulator, protocol, caplog):
+    # the host stalls (here: the test holds the executor's lock, so no idle read-back goes out)
+    # until the bridge's own watchdog vents and drops torque; the host must then stop, not
+    # carry on 'ready' with limp servos
+    with DynamixelExecutor(_rig(protocol), port=emulator.port) as ex:
+        ex.apply(Command(insert_m=1.0))
+        with ex._lock:
+            _wait_for(lambda: emulator.state()["pressure"]["status"] & 4, "the bridge watchdog")
+        with caplog.at_level(logging.ERROR):
+            _wait_for(lambda: ex.state == "faulted", "the host to notice")
+        assert "bridge's watchdog tripped" in ex.fault_reason
+        with pytest.raises(ExecutorFaulted):
+            ex.apply(Command(insert_m=1.0))
+    assert _safe(emulator)
+
+
 def test_interrupt_ends_safe(emulator, protocol, caplog):
     rig = _rig(protocol)
     calls = {"n": 0}

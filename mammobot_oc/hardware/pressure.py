@@ -17,8 +17,8 @@ import logging
 import math
 
 from ..params import P_ATM_PA
-from .control_table import (PRESSURE_PA_PER_COUNT, PRESSURE_STATUS_VENTED, ControlTable,
-                            pressure_table)
+from .control_table import (PRESSURE_PA_PER_COUNT, PRESSURE_STATUS_VENTED, PRESSURE_STATUS_WATCHDOG,
+                            ControlTable, pressure_table)
 from .dxl_bus import DynamixelBus
 from .errors import HardwareError
 
@@ -77,7 +77,17 @@ class PressureRegulator:
         self.setpoint_abs = P_ATM_PA
 
     def read(self) -> tuple[float, bool]:
-        """(measured pressure in Pa absolute, vented)."""
+        """(measured pressure in Pa absolute, vented).
+
+        Raises :class:`~.errors.HardwareError` if the bridge's watchdog has tripped since the last
+        set-point: the bridge then vented and turned every servo's torque off on its own, so the
+        host must not carry on as if its commands still moved anything (and a later set-point
+        would re-pressurise the sheath with the servos limp).
+        """
         block = self.bus.read_block([self.device_id], self.table, *self.table.state_block)[self.device_id]
+        if block["pressure_status"] & PRESSURE_STATUS_WATCHDOG:
+            raise HardwareError(f"pressure device ID {self.device_id}: the bridge's watchdog tripped "
+                                "(no host packet within pressure.bridge_watchdog): it vented and "
+                                "turned torque off on every servo")
         return (block["present_pressure"] * PRESSURE_PA_PER_COUNT,
                 bool(block["pressure_status"] & PRESSURE_STATUS_VENTED))
