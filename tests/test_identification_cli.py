@@ -188,3 +188,7 @@ def test_fig5_draws_the_model_that_was_fitted(tmp_path, user_csv, monkeypatch):
     default = get_model("MC", ds.robot).curvature(L_mm * 1e-3, (L_mm - grid_mm) * 1e-3,
                                                   P_kpa * 1e3, params=result.values)
     assert np.max(np.abs(default - expected)) > 1.0          # the settings matter here (1/m)
+    # and params.yaml records the settings the fitted values belong to
+    saved = yaml.safe_load((tmp_path / "o" / "params.yaml").read_text())
+    assert saved["models"]["MC"]["settings"]["tendon_path"] == "0 mm"
+    assert saved["models"]["MC"]["settings"]["drive_compliance"] == "0.05 mm/N"

@@ -256,12 +256,16 @@ class Table2Study:
     def params_mapping(self) -> dict:
         out = {"dataset": str(self.dataset.source), "n": len(self.dataset),
                "residual": self.config.options.residual, "models": {}}
-        for r in self.results:
+        for i, r in enumerate(self.results):
             d = r.to_dict()
             out["models"][r.label] = {
                 "title": r.title, "from_paper": r.from_paper, "extra": r.extra_label,
                 "parameters": d["parameters"], "errors_per_m": d["errors_per_m"],
                 "identifiable": r.identifiable, "verdict": list(r.verdict)}
+            settings = getattr(self.models[i], "settings", None) if self.models else None
+            if settings is not None:
+                # MC's fixed settings change what its fitted values mean: keep them beside them
+                out["models"][r.label]["settings"] = settings.to_dict()
         out["table1_vs_fit"] = self.table1_comparison().to_dict(orient="records")
         out["table1_note"] = self.table1_sentence()
         return out
