@@ -55,7 +55,8 @@ pressure:                     # the OpenCM bridge's virtual pressure device (REA
   enabled: true
   id: 20                      # spare Dynamixel ID the bridge answers; must differ from the servos
   bridge_watchdog: 500 ms     # no host packet for this long: the bridge vents and drops torque on
-                              #   every servo (0 ms = off; max 2550 ms)
+                              #   every servo (0 ms = off; max 2550 ms); must exceed twice the
+                              #   read-back period (safety.poll_interval, and 50 ms between commands)
 
 safety:                       # safety below the controller
   limit_policy: clip          # clip: commands beyond a limit are clipped (growth cycles scaled down

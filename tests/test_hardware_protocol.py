@@ -117,6 +117,15 @@ def test_rig_config_errors_name_the_key(tmp_path):
     path.write_text("bus:\n  protocol: 1\ninsert:\n  max_angle: 3000 deg\n")
     with pytest.raises(ParamError, match="multi-turn range"):
         load_rig_config(path)
+    # a read-back slower than the bridge's timeout would trip it in normal operation
+    path.write_text("safety:\n  poll_interval: 300 ms\n")
+    with pytest.raises(ParamError, match=r"rig\.yaml.*bridge_watchdog = 500 ms must be longer than twice"):
+        load_rig_config(path)
+    path.write_text("pressure:\n  bridge_watchdog: 50 ms\n")
+    with pytest.raises(ParamError, match="50 ms between commands"):
+        load_rig_config(path)
+    path.write_text("pressure:\n  bridge_watchdog: 0 ms\nsafety:\n  poll_interval: 300 ms\n")
+    assert load_rig_config(path).pressure.bridge_watchdog == 0.0        # off: nothing to trip
 
 
 def test_axis_tick_conversion_round_trip():

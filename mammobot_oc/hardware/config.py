@@ -17,13 +17,16 @@ from ..params import DriveParams, DutyCycleParams, ParamError, ParamSet, param
 from .control_table import RAD_PER_TICK, servo_table
 
 __all__ = ["BusConfig", "ServoAxisConfig", "PressureConfig", "SafetyConfig", "RigConfig",
-           "load_rig_config", "AXES", "DEFAULT_RIG_FILE"]
+           "load_rig_config", "AXES", "DEFAULT_RIG_FILE", "IDLE_READBACK_S"]
 
 #: Servo axes, in daisy-chain order.
 AXES = ("insert", "tendon", "channel", "roll")
 
 #: The documented default configuration shipped in the repository's ``hardware/`` folder.
 DEFAULT_RIG_FILE = Path(__file__).resolve().parents[2] / "hardware" / "rig.yaml"
+
+#: Period of the executor's read-back between commands (s), which also feeds the bridge watchdog.
+IDLE_READBACK_S = 0.05
 
 _DEG = math.pi / 180.0
 _BAUDS = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000)
@@ -165,6 +168,15 @@ class RigConfig(ParamSet):
             if i in seen:
                 errors.append(f"{name}.id = {i} is also {seen[i]}.id: IDs on one bus must differ")
             seen[i] = name
+        watchdog = self.pressure.bridge_watchdog
+        readback = max(self.safety.poll_interval, IDLE_READBACK_S)
+        if self.pressure.enabled and 0 < watchdog <= 2 * readback:
+            # the host's packets must come well within the bridge's timeout, or the bridge vents
+            # and drops torque in normal operation
+            errors.append(f"pressure.bridge_watchdog = {watchdog * 1e3:g} ms must be longer than twice "
+                          f"the host's read-back period (safety.poll_interval = "
+                          f"{self.safety.poll_interval * 1e3:g} ms during a phase, "
+                          f"{IDLE_READBACK_S * 1e3:g} ms between commands)")
         lo, hi = servo_table(self.bus.protocol_version).multi_turn_range
         for a in self.enabled_axes():
             ax = self.axis(a)

@@ -16,7 +16,7 @@ import logging
 import threading
 import time
 
-from .config import RigConfig
+from .config import IDLE_READBACK_S, RigConfig
 from .duty_cycle import plan_cycle
 from .errors import ExecutorFaulted, HardwareError
 from .executor import ActuatorReport, AxisAngles, Command, PhaseRecord
@@ -223,7 +223,7 @@ class CycleExecutor(abc.ABC):
         # Runs while open: holds the actuators when commands stop, and reads back between commands,
         # which feeds the bridge's own watchdog and catches faults (overload) while idle.
         timeout = self.config.safety.watchdog_timeout
-        while not self._watchdog_stop.wait(min(0.05, timeout / 4)):
+        while not self._watchdog_stop.wait(min(IDLE_READBACK_S, timeout / 4)):
             if not self._lock.acquire(blocking=False):
                 continue                                   # a command is running
             try:
