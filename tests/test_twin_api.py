@@ -251,3 +251,27 @@ def test_centreline_nodes_are_distinct_and_span_the_length(params, length, sheat
     np.testing.assert_allclose(st.catheter_arclength[-1], length, rtol=1e-12)
     seg = np.linalg.norm(np.diff(st.catheter_centreline, axis=0), axis=1)
     np.testing.assert_allclose(seg, steps, rtol=1e-3)      # chords of short arcs (kappa h < 0.05)
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(sheath_length=float("nan")), r"pose: sheath_length must be a finite number"),
+    (dict(length="60 mm"), r"pose: length must be a finite number, got '60 mm'"),
+    (dict(pressure=-5e5), r"pose: pressure must be a finite gauge pressure in Pa \(not below "
+                          r"vacuum"),
+    (dict(pressure=float("inf")), r"pose: pressure must be a finite gauge pressure"),
+])
+def test_pose_rejects_bad_values_by_name(params, kwargs, message):
+    # (a NaN sheath length used to reach the rod solver and come back as "did not converge")
+    args = dict(length=0.05, tendon_displacement=1e-3, pressure=20e3) | kwargs
+    twin = Twin(params)
+    with pytest.raises(ValueError, match=message):
+        twin.pose(**args)
+
+
+def test_step_and_pose_share_the_pressure_check(params):
+    twin = Twin(params)
+    twin.reset()
+    with pytest.raises(ValueError, match=r"step: pressure must be .*not below vacuum"):
+        twin.step(ActuatorPositions(0, 0, 0), -2e5, 0.1)
+    st = twin.step(ActuatorPositions(0, 0, 0), np.float64(20e3), 0.1)   # numpy scalars are fine
+    assert st.pressure == 20e3 and type(st.pressure) is float

@@ -47,6 +47,24 @@ def rod_functions(n_steps: int) -> dict:
     return _ROD_CACHE[n_steps]
 
 
+def _is_finite_number(value) -> bool:
+    """A finite real number (numpy scalars included; not a bool, not text)."""
+    if isinstance(value, (bool, str, bytes)):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
+
+
+def _gauge_pressure(pressure, where: str) -> float:
+    """``pressure`` as a float, checked: a finite gauge pressure in Pa, not below vacuum."""
+    if not _is_finite_number(pressure) or float(pressure) < -1e5:
+        raise ValueError(f"{where}: pressure must be a finite gauge pressure in Pa (not below "
+                         f"vacuum, -1e5 Pa), got {pressure!r}")
+    return float(pressure)
+
+
 class TwinSolverError(RuntimeError):
     """The rod's Newton solve did not converge; the message gives the configuration."""
 
@@ -118,9 +136,7 @@ class Twin:
             raise RuntimeError("call reset() before step()")
         if not isinstance(actuators, ActuatorPositions):
             raise TypeError(f"actuators must be ActuatorPositions, got {type(actuators).__name__}")
-        pressure, dt = float(pressure), float(dt)
-        if not math.isfinite(pressure) or pressure < -1e5:
-            raise ValueError(f"pressure must be a finite gauge pressure in Pa, got {pressure!r}")
+        pressure, dt = _gauge_pressure(pressure, "step"), float(dt)
         if not math.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be a positive duration in s, got {dt!r}")
         prm, drive = self.params, self.params.drive
@@ -158,12 +174,14 @@ class Twin:
         set to match (insertion = length, feed = sheath length / feed ratio), so :meth:`step` can
         continue from here.
         """
+        for name, value in (("length", length), ("tendon_displacement", tendon_displacement),
+                            ("sheath_length", 0.0 if sheath_length is None else sheath_length),
+                            ("roll", roll)):
+            if not _is_finite_number(value):
+                raise ValueError(f"pose: {name} must be a finite number, got {value!r}")
+        pressure = _gauge_pressure(pressure, "pose")
         if self._state is None:
             self.reset()
-        for name, value in (("length", length), ("tendon_displacement", tendon_displacement),
-                            ("pressure", pressure), ("roll", roll)):
-            if not math.isfinite(float(value)):
-                raise ValueError(f"pose: {name} must be finite, got {value!r}")
         self._catheter_length = float(length)
         self._sheath_length = float(length if sheath_length is None else sheath_length)
         # the drives are left where they would stand for this configuration, so that a step()
@@ -172,7 +190,7 @@ class Twin:
         self._channel_out = self._sheath_length / self.params.axial.feed_ratio
         self._tendon_out = float(tendon_displacement)
         self._roll = float(roll)
-        self._state = self._assemble(pressure=float(pressure), stalled=False)
+        self._state = self._assemble(pressure=pressure, stalled=False)
         return self._state
 
     # ------------------------------------------------------------------ internals
