@@ -10,16 +10,39 @@ abs) with nothing correcting the alignment, printing the lengths and the tip-to-
 from __future__ import annotations
 
 import argparse
+import math
 
 from ..params import DutyCycleParams
 from . import ActuatorPositions, Twin, load_twin_params
 
 
+def _count(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        return value
+    return parse
+
+
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--cycles", type=int, default=30)
-    parser.add_argument("--pull-mm", type=float, default=1.5, help="tendon pull held (mm)")
-    parser.add_argument("--every", type=int, default=10, help="print every N cycles")
+    parser.add_argument("--cycles", type=_count(0), default=30)
+    parser.add_argument("--pull-mm", type=_finite, default=1.5, help="tendon pull held (mm)")
+    parser.add_argument("--every", type=_count(1), default=10, help="print every N cycles")
     args = parser.parse_args(argv)
     dc, params = DutyCycleParams(), load_twin_params()
     drive = params.drive
