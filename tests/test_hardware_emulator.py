@@ -23,9 +23,6 @@ DEG = math.pi / 180
 PROTOCOLS = [1, 2]
 # Short phases so cycles run in a fraction of a second; durations are checked with tolerances below.
 T1, T2 = 0.06, 0.04
-# Lower timing tolerance: the emulator stamps a packet when its process reads it, which a loaded
-# 2-core machine can delay by a scheduler slice or two for one packet and not the next.
-EARLY_S = 0.025
 # Upper tolerance: the phase timer only ends a phase late, by scheduling delay and one read-back
 # round trip; 0.5 s keeps the test meaningful (t1 = 60 ms) yet robust on a loaded machine.
 LATE_S = 0.5
@@ -203,11 +200,12 @@ def test_duty_cycle_recorded_by_the_emulator(emulator, protocol):
     rig = _rig(protocol)
     with DynamixelExecutor(rig, port=emulator.port) as ex:
         emulator.clear_history()
-        ex.apply(Command(insert_m=1.0, tendon_m=0.6e-3))          # growth, tendon in the low phase
-        ex.apply(Command(insert_m=1.0))
-        ex.apply(Command(insert_m=1.0))
-        ex.apply(Command(insert_m=-1.0, tendon_m=-0.6e-3, tendon_phase="high"))   # retraction
-        ex.apply(Command(tendon_m=0.3e-3))                        # steering only
+        reports = [ex.apply(Command(insert_m=1.0, tendon_m=0.6e-3)),   # growth, tendon in the low phase
+                   ex.apply(Command(insert_m=1.0)),
+                   ex.apply(Command(insert_m=1.0)),
+                   ex.apply(Command(insert_m=-1.0, tendon_m=-0.6e-3, tendon_phase="high")),  # retraction
+                   ex.apply(Command(tendon_m=0.3e-3))]                 # steering only
+    records = [phase for report in reports for phase in report.phases]
     history = emulator.history()
     goals = _events(history, "goal_position")
     by_id = {i: [e.value for e in goals if e.device_id == i] for i in (1, 2, 3, 4)}
@@ -225,9 +223,15 @@ def test_duty_cycle_recorded_by_the_emulator(emulator, protocol):
     pressures = [e for e in history if e.register == "goal_pressure"]
     assert [e.value for e in pressures] == [1350, 1050] * 4 + [1050]      # 0.1 kPa abs
     # each phase starts with its pressure write; its duration is the gap to the next phase
-    durations = np.diff([e.t for e in pressures] + [_events(history, "vent")[-1].t])
-    for measured, planned in zip(durations, [T1, T2] * 4 + [T2]):
-        assert planned - EARLY_S <= measured <= planned + LATE_S
+    starts = [e.t for e in pressures] + [_events(history, "vent")[-1].t]
+    assert len(records) == 9
+    for k, planned in enumerate([T1, T2] * 4 + [T2]):
+        # no phase ends early, by causality rather than by a tolerance: the next phase's first
+        # write leaves the host only after this phase's deadline on the host's clock, and the
+        # emulator stamps it on arrival (time.monotonic is one system-wide clock on Linux), however
+        # late a loaded machine lets either process run
+        assert starts[k + 1] >= records[k].t_start + planned
+        assert starts[k + 1] - starts[k] <= planned + LATE_S
     # pressure and goals of one phase: pressure first, then one SYNC_WRITE of all goals
     first_goal = next(e for e in goals if e.device_id == 1)
     assert pressures[0].t <= first_goal.t
