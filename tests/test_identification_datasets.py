@@ -166,3 +166,28 @@ def test_missing_geometry_warns_and_uses_table_1(tmp_path):
     with pytest.warns(ParamWarning, match=r"nogeom\.yaml: robot: no t, r_s, r_t, r_o; using Table I"):
         ds = load_curvature_dataset(path)
     assert ds.robot.r_s == load_robot_params(warn=False).r_s
+
+
+@pytest.mark.parametrize("header_edit, message", [
+    (lambda h: h.replace("delta_s_mm", "curvature_per_m"),
+     r"rig\.csv: column 'curvature_per_m' appears more than once"),
+    (lambda h: h.replace("delta_s_mm", ""), r"rig\.csv: line 1: column 5 of the header has no name"),
+    (lambda h: h.replace(",", ";"), r"rig\.csv: line 1: .*separated by ;, the schema's CSV by commas"),
+])
+def test_header_problems_are_named(saved, header_edit, message):
+    # (pandas renames a repeated name to 'name.1', which used to surface as an unknown column)
+    lines = saved.read_text().splitlines(keepends=True)
+    lines[0] = header_edit(lines[0])
+    if ";" in lines[0]:
+        lines = [line.replace(",", ";") for line in lines]
+    saved.write_text("".join(lines))
+    with pytest.raises(DatasetError, match=message):
+        load_curvature_dataset(saved)
+
+
+@pytest.mark.parametrize("text, message", [("", r"rig\.csv: cannot read as CSV"),
+                                           (None, r"rig\.csv: the dataset has no rows")])
+def test_empty_file_and_header_only(saved, text, message):
+    saved.write_text(saved.read_text().splitlines(keepends=True)[0] if text is None else text)
+    with pytest.raises(DatasetError, match=message):
+        load_curvature_dataset(saved)

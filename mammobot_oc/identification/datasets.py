@@ -382,11 +382,21 @@ def load_curvature_dataset(path: str | Path, metadata: str | Path | None = None)
     except ParamError as exc:
         raise DatasetError(str(exc)) from None
     try:
+        # header=None: pandas would rename a repeated column name to "name.1", hiding the repeat
         frame = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=list(_NA_TEXT),
-                            skipinitialspace=True)
+                            skipinitialspace=True, header=None)
     except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
         raise DatasetError(f"{path}: cannot read as CSV: {exc}") from None
-    frame.columns = [str(c).strip() for c in frame.columns]
+    header = ["" if pd.isna(c) else str(c).strip() for c in frame.iloc[0]]
+    for i, name in enumerate(header):
+        if not name:
+            raise DatasetError(f"{path}: line 1: column {i + 1} of the header has no name")
+    if len(header) == 1 and any(sep in header[0] for sep in (";", "\t")):
+        raise DatasetError(f"{path}: line 1: one column {header[0][:40]!r}...; the file looks "
+                           f"separated by {';' if ';' in header[0] else 'tabs'}, the schema's "
+                           f"CSV by commas")
+    frame = frame.iloc[1:].reset_index(drop=True)
+    frame.columns = header
     extra = _check_metadata(meta, str(meta_path))
     frame = validate_curvature_frame(frame, str(path), extra)
     _check_columns_described(meta, str(meta_path), list(frame.columns))
