@@ -214,6 +214,16 @@ def test_without_cross_validation_there_is_no_held_out_error(tmp_path):
     assert json.loads(result.to_json())["errors_per_m"]["cv_mae"] is None
 
 
+@pytest.mark.parametrize("bounds", [{"E_t": (1e12, 2e12)}, {"EI_c": (1e-12, 1e-11)},
+                                    {"E_t": (1e9, 1e10)}])
+def test_multistart_candidates_lie_inside_the_bounds(bounds):
+    from mammobot_oc.identification.fitter import _bounds_and_reference
+    _, lo, hi, slo, shi = _bounds_and_reference(get_model("MC"), FitOptions(bounds=bounds))
+    # bounds beyond the plausible start range used to give an inverted range (candidates
+    # outside the bounds, all clipped onto one bound)
+    assert np.all(lo <= slo) and np.all(slo < shi) and np.all(shi <= hi)
+
+
 def test_bounds_for_a_parameter_that_is_not_free(tmp_path):
     ds = make_dataset(tmp_path, "M2", [3e-4, 4e10])
     with pytest.raises(ValueError, match="'E_c', which is not a free parameter"):

@@ -478,8 +478,13 @@ def _bounds_and_reference(model: Model, options: FitOptions):
     for i, name in enumerate(model.free):
         b = options.bounds.get(name, DEFAULT_BOUNDS.get(name, (p_ref[i] * 1e-3, p_ref[i] * 1e3)))
         s = START_RANGES.get(name, (p_ref[i] / 10.0, p_ref[i] * 10.0))
+        s = (max(s[0], b[0]), min(s[1], b[1]))
+        if not s[0] < s[1]:
+            # the plausible range lies outside the given bounds: draw the candidates inside them
+            # (an inverted range would put every candidate outside the bounds)
+            s = b
         lo.append(b[0]), hi.append(b[1])
-        start_lo.append(max(s[0], b[0])), start_hi.append(min(s[1], b[1]))
+        start_lo.append(s[0]), start_hi.append(s[1])
         p_ref[i] = min(max(p_ref[i], b[0]), b[1])
     to_z = lambda v: np.log(np.asarray(v, float) / p_ref)  # noqa: E731
     return p_ref, to_z(lo), to_z(hi), to_z(start_lo), to_z(start_hi)
