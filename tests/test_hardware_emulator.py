@@ -4,7 +4,9 @@ executor uses, the duty cycle as the emulator recorded it, injected faults, watc
 import dataclasses
 import logging
 import math
+import os
 import re
+import signal
 import threading
 import time
 
@@ -189,6 +191,18 @@ def test_wire_time_and_return_delay_are_charged(protocol):
     # a lower bound only (the emulator must not answer before the bytes could have crossed the
     # wire); no upper bound: scheduling delays are not the emulator's
     assert elapsed >= wire * 0.99
+
+
+def test_control_answers_stay_in_step_after_a_timeout():
+    # an answer that arrives after its request timed out must not be taken as the next answer
+    with EmulatorProcess(EmulatorConfig()) as emu:
+        os.kill(emu._process.pid, signal.SIGSTOP)           # the emulator stalls...
+        try:
+            with pytest.raises(RuntimeError, match="did not answer 'history'"):
+                emu._call("history", timeout_s=0.2)
+        finally:
+            os.kill(emu._process.pid, signal.SIGCONT)       # ...then answers late
+        assert sorted(emu.state()["servos"]) == [1, 2, 3, 4]
 
 
 # ---------------------------------------------------------------------- the executor

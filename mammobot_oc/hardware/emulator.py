@@ -600,9 +600,11 @@ def _serve(config: EmulatorConfig, conn) -> None:
                     request = conn.recv()
                 except EOFError:
                     return                     # the controlling process is gone
-                op, args = request[0], request[1:]
+                # (sequence number, operation, arguments): the answer carries the number back, so
+                # the caller can drop a late answer to a request it stopped waiting for
+                seq, op, args = request[0], request[1], request[2:]
                 if op == "stop":
-                    conn.send(("ok", None))
+                    conn.send((seq, "ok", None))
                     return
                 try:
                     if op == "history":
@@ -624,9 +626,9 @@ def _serve(config: EmulatorConfig, conn) -> None:
                         result = coupled.state
                     else:
                         raise ValueError(f"unknown emulator request {op!r}")
-                    conn.send(("ok", result))
+                    conn.send((seq, "ok", result))
                 except Exception as exc:         # report to the caller, keep serving
-                    conn.send(("error", f"{type(exc).__name__}: {exc}"))
+                    conn.send((seq, "error", f"{type(exc).__name__}: {exc}"))
             if master in ready:
                 data = os.read(master, 4096)
                 if bus.disconnected:
@@ -660,7 +662,7 @@ def _shutdown(process, conn, lock) -> None:
     with lock:
         try:
             if process.poll() is None:
-                conn.send(("stop",))
+                conn.send((0, "stop"))
                 if conn.poll(2.0):
                     conn.recv()
         except (OSError, EOFError):
@@ -692,6 +694,7 @@ class EmulatorProcess:
         self._conn = None
         self._lock = threading.Lock()
         self._finalizer = None
+        self._seq = 0
 
     def start(self, timeout_s: float = 20.0) -> str:
         """Start the process; return the pty path for ``PortHandler``."""
@@ -730,10 +733,17 @@ class EmulatorProcess:
         if not self.alive:
             raise RuntimeError("the emulator is not running")
         with self._lock:
-            self._conn.send(request)
-            if not self._conn.poll(timeout_s):
-                raise RuntimeError(f"the emulator did not answer {request[0]!r} within {timeout_s:g} s")
-            status, result = self._conn.recv()
+            self._seq += 1
+            self._conn.send((self._seq, *request))
+            deadline = time.monotonic() + timeout_s
+            while True:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0 or not self._conn.poll(remaining):
+                    raise RuntimeError(f"the emulator did not answer {request[0]!r} within {timeout_s:g} s")
+                seq, status, result = self._conn.recv()
+                if seq == self._seq:
+                    break
+                # else: the late answer to an earlier request that timed out; dropped
         if status != "ok":
             raise RuntimeError(f"emulator: {result}")
         return result
