@@ -134,6 +134,12 @@ def test_verdict_names_what_the_data_cannot_determine(tmp_path):
     assert not result.identifiable
     text = " ".join(result.verdict)
     assert "EI_c" in text and "E_t" in text
+    # its infinite standard errors are saved as null: JSON has no Infinity (strict parsers fail)
+    def strict(constant):
+        raise ValueError(f"not JSON: {constant}")
+    saved = json.loads(result.to_json(), parse_constant=strict)
+    assert saved["parameters"]["E_t"]["stderr"] is None
+    assert math.isinf(result.std_error("E_t"))
 
 
 def test_verdict_on_well_posed_data(tmp_path):

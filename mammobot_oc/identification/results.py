@@ -45,10 +45,10 @@ class SolverStats:
 
 
 def _clean(value):
-    """JSON/YAML-safe plain Python values (NaN becomes None)."""
+    """JSON/YAML-safe plain Python values (NaN and +-inf become None: JSON has neither)."""
     if isinstance(value, (np.floating, float)):
         value = float(value)
-        return None if math.isnan(value) else value
+        return value if math.isfinite(value) else None
     if isinstance(value, (np.integer,)):
         return int(value)
     if isinstance(value, np.ndarray):
@@ -152,7 +152,7 @@ class FitResult:
         return out
 
     def to_json(self, path: str | Path | None = None) -> str:
-        text = json.dumps(self.to_dict(), indent=2)
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         if path is not None:
             Path(path).write_text(text + "\n")
         return text

@@ -279,7 +279,7 @@ class Table2Study:
         self.table2().to_csv(paths["table2"], index=False, lineterminator="\n")
         paths["params"].write_text(yaml.safe_dump(self.params_mapping(), sort_keys=False))
         paths["fits"].write_text(json.dumps([r.to_dict(with_residuals=True) for r in self.results],
-                                            indent=1) + "\n")
+                                            indent=1, allow_nan=False) + "\n")
         if self.config.figure:
             from .plots import plot_fig5
             paths["fig5"] = plot_fig5(self.dataset, self.results, out / "fig5.png",
