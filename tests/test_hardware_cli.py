@@ -150,6 +150,18 @@ def test_sim_executor_safe_stop_vents_the_twin():
             ex.apply(Command(insert_m=1.0))
 
 
+def test_safe_stop_after_close_keeps_the_executor_reopenable(caplog):
+    ex = SimExecutor(RigConfig())
+    ex.open()
+    ex.close()
+    with caplog.at_level("WARNING"):
+        ex.safe_stop("late operator stop")
+    assert "safe stop on a closed executor" in caplog.text
+    assert ex.state == "closed"
+    with ex:                                        # opens again
+        assert ex.apply(Command(tendon_m=1e-4)).state == "ready"
+
+
 @pytest.mark.parametrize("error, logged", [
     (CommError("read back: no status packet"), "safe stop: fault during the read-back after the cycle"),
     (KeyboardInterrupt(), "safe stop: interrupted (Ctrl-C) during the read-back after the cycle"),

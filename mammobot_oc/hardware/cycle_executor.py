@@ -202,6 +202,11 @@ class CycleExecutor(abc.ABC):
     def safe_stop(self, reason: str) -> None:
         """Vent the pressure and turn torque off; log ``reason``; refuse commands until re-opened."""
         with self._lock:
+            if self.state == "closed":
+                # close() already vented and dropped torque, and the port is gone; a 'faulted'
+                # state here would make the executor refuse to open again
+                log.warning("safe stop on a closed executor (already vented, torque off): %s", reason)
+                return
             log.error("safe stop: %s", reason)
             for failure in self._vent_and_torque_off():
                 log.error("safe stop: %s", failure)
