@@ -65,7 +65,10 @@ def test_user_csv_end_to_end(tmp_path, user_csv, capsys):
 def test_missing_data_file_is_a_one_line_error(tmp_path, capsys):
     code = main(["identify", "--data", str(tmp_path / "absent.csv"), "--out", str(tmp_path)])
     assert code == 1
-    assert "absent.csv: no such dataset file" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    # the loader's message (one check, in the library): it says what a dataset is made of
+    assert "absent.csv: no such dataset file (a curvature dataset is a CSV plus a metadata" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_missing_shipped_dataset_is_named(tmp_path, monkeypatch, capsys):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import sys
-from pathlib import Path
 
 from ..identification.study import StudyConfig, run_table2
 
@@ -57,8 +56,6 @@ def _config(args) -> StudyConfig:
 
 def run(args) -> int:
     config = _config(args)
-    if config.data and not Path(config.data).is_file():
-        raise FileNotFoundError(f"{config.data}: no such dataset file")
 
     def progress(message: str) -> None:
         print(message, file=sys.stderr, flush=True)
