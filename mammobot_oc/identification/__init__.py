@@ -8,8 +8,9 @@
     print(result.table())
 
 Layers: :mod:`.datasets` (schema, loading, validation, saving), :mod:`.fitter` (least squares on
-CasADi residual Functions), :mod:`.results` (result objects), :mod:`.crossval` (k-fold),
-:mod:`.study` (the Table II study and Fig. 5).
+CasADi residual Functions, k-fold cross-validation), :mod:`.compiled` and :mod:`.fused` (the same
+Functions and the Levenberg-Marquardt loop compiled to C), :mod:`.results` (result objects),
+:mod:`.study` and :mod:`.plots` (the Table II study and Fig. 5).
 """
 
 from .datasets import (COLUMNS, SCHEMA, ColumnSpec, CurvatureDataset, DatasetError,
