@@ -411,6 +411,18 @@ def test_watchdog_holds_when_commands_stop(emulator, protocol, caplog):
         assert ex.state == "ready"
 
 
+def test_watchdog_holds_while_the_controller_only_reads(emulator, protocol):
+    # back-to-back read() calls keep the executor's lock nearly always taken, so the watchdog
+    # thread alone would (almost) never get to hold
+    with DynamixelExecutor(_rig(protocol, watchdog_timeout=0.1), port=emulator.port) as ex:
+        ex.apply(Command(insert_m=1.0))
+        deadline = time.monotonic() + WAIT_S
+        report = ex.read()
+        while report.state != "holding" and time.monotonic() < deadline:
+            report = ex.read()
+        assert report.state == "holding" and ex.state == "holding"
+
+
 def test_wrong_model_is_refused_at_open(emulator, protocol):
     emulator.poke(2, "model_number", 1020)
     with pytest.raises(Exception, match=r"tendon \(ID 2\): model number 1020"):

@@ -177,6 +177,9 @@ class CycleExecutor(abc.ABC):
             if self.state == "closed":
                 raise HardwareError(f"{type(self).__name__} is not open")
             try:
+                # the watchdog thread cannot get the lock while read() is called back to back
+                # (a controller waiting on vision), so the deadline is checked here too
+                self._hold_if_overdue()
                 return self._report((), ())
             except HardwareError as exc:
                 if self.state != "faulted":
@@ -230,7 +233,7 @@ class CycleExecutor(abc.ABC):
         timeout = self.config.safety.watchdog_timeout
         while not self._watchdog_stop.wait(min(IDLE_READBACK_S, timeout / 4)):
             if not self._lock.acquire(blocking=False):
-                continue                                   # a command is running
+                continue                                   # a command or a read is running
             try:
                 if self.state in ("ready", "holding"):
                     try:
@@ -238,10 +241,15 @@ class CycleExecutor(abc.ABC):
                     except Exception as exc:       # anything: this thread must not die silently
                         self.safe_stop(f"fault while idle: {exc}")
                         continue
-                if self.state == "ready" and self.clock() - self._last_command_t > timeout:
-                    self.hold(f"watchdog: no command for {timeout:g} s")
+                self._hold_if_overdue()
             finally:
                 self._lock.release()
+
+    def _hold_if_overdue(self) -> None:
+        """Hold if no command came for ``watchdog_timeout`` (call with the lock held)."""
+        timeout = self.config.safety.watchdog_timeout
+        if self.uses_watchdog and self.state == "ready" and self.clock() - self._last_command_t > timeout:
+            self.hold(f"watchdog: no command for {timeout:g} s")
 
     def _report(self, phases: tuple[PhaseRecord, ...], notes: tuple[str, ...]) -> ActuatorReport:
         r = self._read_backend()
