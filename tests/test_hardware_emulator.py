@@ -396,7 +396,10 @@ def test_interrupt_ends_safe(emulator, protocol, caplog):
 
 def test_watchdog_holds_when_commands_stop(emulator, protocol, caplog):
     rig = _rig(protocol, watchdog_timeout=0.1)
-    rig = rig.replace(insert=rig.insert.replace(speed=0.1))        # slow: still moving when held
+    # slow: still moving when held. 0.03 rad/s is 1 speed count on 2.0 and 3 on 1.0 (1.4 and
+    # 2.1 deg/s), so the shaft needs 2.4 s or more to pass 5 deg, while the hold comes about
+    # 0.25 s after the cycle started: seconds of margin on a loaded machine, not tenths
+    rig = rig.replace(insert=rig.insert.replace(speed=0.03))
     with DynamixelExecutor(rig, port=emulator.port) as ex:
         with caplog.at_level(logging.WARNING):
             ex.apply(Command(insert_m=1.0))
