@@ -195,3 +195,22 @@ def test_fig5_draws_the_model_that_was_fitted(tmp_path, user_csv, monkeypatch):
     saved = yaml.safe_load((tmp_path / "o" / "params.yaml").read_text())
     assert saved["models"]["MC"]["settings"]["tendon_path"] == "0 mm"
     assert saved["models"]["MC"]["settings"]["drive_compliance"] == "0.05 mm/N"
+
+
+def test_an_interrupt_keeps_and_writes_the_finished_fits(tmp_path, user_csv, monkeypatch, capsys):
+    real_fit = study_module.fit_model
+    calls = []
+
+    def fit_then_interrupt(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:                       # Ctrl-C while the third model is fitted
+            raise KeyboardInterrupt
+        return real_fit(*args, **kwargs)
+
+    monkeypatch.setattr(study_module, "fit_model", fit_then_interrupt)
+    out = tmp_path / "o"
+    code = main(["identify", "--data", str(user_csv), "--out", str(out), "--no-figure"])
+    assert code == 130
+    assert list(pd.read_csv(out / "table2.csv")["model"]) == ["K1", "K2"]
+    assert set(yaml.safe_load((out / "params.yaml").read_text())["models"]) == {"K1", "K2"}
+    assert "interrupted" in capsys.readouterr().err

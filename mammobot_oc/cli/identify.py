@@ -71,4 +71,8 @@ def run(args) -> int:
     print()
     print(f"fitted {len(study.results)} models in {study.time_s:.2f} s; wrote "
           + ", ".join(str(p) for p in paths.values()))
+    if study.interrupted:
+        print("mammobot-oc: interrupted: the fits above were finished and written; the rest were "
+              "not run", file=sys.stderr)
+        return 130
     return 0

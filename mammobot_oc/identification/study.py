@@ -138,6 +138,8 @@ class Table2Study:
     time_s: float
     #: the fitted Models, in the order of ``results`` (MC with the study's settings), for the figure
     models: tuple = ()
+    #: stopped by an interrupt (Ctrl-C): ``results`` holds the fits finished before it
+    interrupted: bool = False
 
     def result(self, label: str) -> FitResult:
         for r in self.results:
@@ -301,24 +303,34 @@ def run_table2(config: StudyConfig | None = None, *, dataset: CurvatureDataset |
             jobs.append(("K2", {"free": ("r_o",), "label": "K2+r_o",
                                 "extra_label": "r_o fitted (a labelled extra, not in the paper)"}))
     results, models = [], []
+    interrupted = False
     t0 = time.perf_counter()
-    for i, (name, kwargs) in enumerate(jobs, start=1):
-        label = kwargs.get("label", name)
-        if progress is not None:
-            progress(f"[{i}/{len(jobs)}] fitting {label} ...")
-        if name == "M3" and not dataset.has_delta_s:
+    try:
+        for i, (name, kwargs) in enumerate(jobs, start=1):
+            label = kwargs.get("label", name)
             if progress is not None:
-                progress(f"[{i}/{len(jobs)}] skipped M3: {dataset.source} has no delta_s_mm")
-            continue
-        model = name
-        if name == CONSISTENT_NAME and config.consistent:
-            settings = ConsistentSettings.from_dict(config.consistent, source="consistent")
-            model = build_consistent(dataset.robot, settings=settings)
-        # resolved here so that the figure draws the very Model that was fitted
-        model = _resolve_model(model, dataset, kwargs.pop("free", None))
-        results.append(fit_model(model, dataset, config.options, progress=progress, **kwargs))
-        models.append(model)
+                progress(f"[{i}/{len(jobs)}] fitting {label} ...")
+            if name == "M3" and not dataset.has_delta_s:
+                if progress is not None:
+                    progress(f"[{i}/{len(jobs)}] skipped M3: {dataset.source} has no delta_s_mm")
+                continue
+            model = name
+            if name == CONSISTENT_NAME and config.consistent:
+                settings = ConsistentSettings.from_dict(config.consistent, source="consistent")
+                model = build_consistent(dataset.robot, settings=settings)
+            # resolved here so that the figure draws the very Model that was fitted
+            model = _resolve_model(model, dataset, kwargs.pop("free", None))
+            results.append(fit_model(model, dataset, config.options, progress=progress, **kwargs))
+            models.append(model)
+    except KeyboardInterrupt:
+        # an interrupt keeps the fits already finished (the caller can still write them)
+        if not results:
+            raise
+        interrupted = True
+        if progress is not None:
+            progress(f"interrupted: keeping the {len(results)} finished fits")
     if not results:
         raise ValueError(f"{dataset.source}: none of the models {', '.join(config.models)} could "
                          f"be fitted (M3 needs the column 'delta_s_mm')")
-    return Table2Study(dataset, tuple(results), config, time.perf_counter() - t0, tuple(models))
+    return Table2Study(dataset, tuple(results), config, time.perf_counter() - t0, tuple(models),
+                       interrupted)
