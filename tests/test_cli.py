@@ -3,6 +3,8 @@
 import subprocess
 import sys
 
+import pytest
+
 from mammobot_oc.cli import main
 
 
@@ -21,6 +23,19 @@ def test_bad_parameter_file_is_one_clear_line(tmp_path, capsys):
     assert main(["models", "--params", str(bad)]) == 1
     err = capsys.readouterr().err
     assert "unknown key 'radius'" in err and "bad.yaml" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--pressure-kpa", "-200"], "--pressure-kpa -200: a gauge pressure below -101.325 kPa"),
+    (["--length-mm", "0"], "--length-mm 0: an everted length must be positive"),
+    (["--length-mm", "2", "--tendon-mm", "0", "3"], "--tendon-mm 3: the tendon displacement must be below"),
+    (["--pressure-kpa", "nan"], "--pressure-kpa nan"),
+])
+def test_bad_model_grid_is_one_clear_line_before_any_output(capsys, argv, message):
+    assert main(["models", *argv]) == 1
+    out, err = capsys.readouterr()
+    assert message in err and "Traceback" not in err
+    assert out == ""                                    # no half-printed table
 
 
 def test_console_entry_point_runs():

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 
 from ..models import get_model, model_names
-from ..params import ParamWarning, load_robot_params
+from ..params import P_ATM_PA, ParamWarning, load_robot_params
 
 
 def register(sub) -> None:
@@ -25,7 +25,24 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+def _check_grid(args) -> None:
+    # before any output: a bad value otherwise ends the table half-printed, or (a pressure below
+    # vacuum) prints numbers for a state that cannot exist
+    for l_mm in args.length_mm:
+        if not l_mm > 0:
+            raise ValueError(f"--length-mm {l_mm:g}: an everted length must be positive")
+        for d_mm in args.tendon_mm:
+            if not d_mm < l_mm:
+                raise ValueError(f"--tendon-mm {d_mm:g}: the tendon displacement must be below the "
+                                 f"length {l_mm:g} mm")
+    for p_kpa in args.pressure_kpa:
+        if not p_kpa >= -P_ATM_PA / 1e3:
+            raise ValueError(f"--pressure-kpa {p_kpa:g}: a gauge pressure below "
+                             f"-{P_ATM_PA / 1e3:g} kPa is below vacuum")
+
+
 def run(args) -> int:
+    _check_grid(args)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ParamWarning)
         params = load_robot_params(args.params)
@@ -38,8 +55,6 @@ def run(args) -> int:
     print(header)
     print("-" * len(header))
     for l_mm, d_mm, p_kpa in itertools.product(args.length_mm, args.tendon_mm, args.pressure_kpa):
-        if d_mm >= l_mm:
-            raise ValueError(f"tendon displacement {d_mm} mm must be below the length {l_mm} mm")
         l, l_t0, P = l_mm * 1e-3, (l_mm - d_mm) * 1e-3, p_kpa * 1e3
         values = [float(m.curvature(l, l_t0, P)) for m in models]
         print(f"{l_mm:7.1f} {d_mm:9.2f} {p_kpa:9.1f} " + " ".join(f"{v:9.3f}" for v in values))
