@@ -20,6 +20,7 @@ from mammobot_oc.hardware import (MX64_P1, MX64_P2, Command, CommandRefused, Com
                                   Fault, RigConfig, check_rig, emulator_config_for)
 from mammobot_oc.hardware.control_table import pressure_table, servo_table
 from mammobot_oc.hardware.dxl_bus import DynamixelBus
+from mammobot_oc.params import parse_quantity
 
 DEG = math.pi / 180
 PROTOCOLS = [1, 2]
@@ -277,6 +278,19 @@ def test_pressure_maximum_is_never_exceeded(emulator, protocol, caplog):
         emulator.poke(20, "max_pressure", 1400)                  # the bridge clamps on its own too
         ex.bus.write(20, ex.regulator.table["goal_pressure"], 1500)
         assert emulator.state()["pressure"]["goal_pa"] == 140e3
+
+
+def test_set_point_at_the_maximum_is_not_clamped_by_the_bridge(emulator, protocol):
+    # 128.2 kPa is 128199.99999999999 Pa in binary: the goal and the bridge's maximum must round
+    # it to the same count, or the bridge clamps the host's own maximum 0.1 kPa lower
+    rig = _rig(protocol)
+    p_max = parse_quantity("128.2 kPa", "Pa")
+    rig = rig.replace(duty_cycle=rig.duty_cycle.replace(p_high_abs=p_max, p_max_abs=p_max))
+    with DynamixelExecutor(rig, port=emulator.port) as ex:
+        setpoint = ex.regulator.set_pressure(rig.duty_cycle.p_high_abs)
+        pressure = emulator.state()["pressure"]
+    np.testing.assert_allclose([pressure["goal_pa"], pressure["max_pa"], setpoint], 128.2e3, rtol=1e-12)
+    assert not pressure["status"] & 2                           # clamped bit
 
 
 # ---------------------------------------------------------------------- faults

@@ -27,6 +27,15 @@ __all__ = ["PressureRegulator"]
 log = logging.getLogger(__name__)
 
 
+def _counts(pressure_abs: float) -> int:
+    """Pa absolute to register counts (0.1 kPa), for the goal and the maximum alike.
+
+    Floor, so the counts never round above the maximum; the 1e-9 keeps a decimal kPa value whose
+    binary form falls just short (128.2 kPa is 128199.99999999999 Pa) on its own count.
+    """
+    return math.floor(pressure_abs / PRESSURE_PA_PER_COUNT + 1e-9)
+
+
 class PressureRegulator:
     """Set-points in Pa absolute, never above ``p_max_abs``; ``vent()`` opens the solenoid valve."""
 
@@ -44,8 +53,7 @@ class PressureRegulator:
         if model != self.table.model_number:
             raise HardwareError(f"pressure device ID {self.device_id}: model number {model}, expected "
                                 f"{self.table.model_number} (the OpenCM bridge sketch's virtual device)")
-        self.bus.write(self.device_id, self.table["max_pressure"],
-                       math.floor(self.p_max_abs / PRESSURE_PA_PER_COUNT))
+        self.bus.write(self.device_id, self.table["max_pressure"], _counts(self.p_max_abs))
         self.bus.write(self.device_id, self.table["bridge_watchdog"], round(bridge_watchdog_s / 0.01))
         self.vent()
 
@@ -61,8 +69,7 @@ class PressureRegulator:
             log.warning("pressure set-point %.1f kPa is below atmospheric; set to %.1f kPa",
                         pressure_abs / 1e3, P_ATM_PA / 1e3)
             pressure_abs = P_ATM_PA
-        # floor: the counts never round above the maximum
-        counts = math.floor(pressure_abs / PRESSURE_PA_PER_COUNT + 1e-9)
+        counts = _counts(pressure_abs)
         self.bus.write(self.device_id, self.table["goal_pressure"], counts)
         if self.vented:
             self.bus.write(self.device_id, self.table["vent"], 0)
