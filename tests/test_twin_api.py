@@ -256,6 +256,8 @@ def test_centreline_nodes_are_distinct_and_span_the_length(params, length, sheat
 @pytest.mark.parametrize("kwargs, message", [
     (dict(sheath_length=float("nan")), r"pose: sheath_length must be a finite number"),
     (dict(length="60 mm"), r"pose: length must be a finite number, got '60 mm'"),
+    (dict(length=-0.01), r"pose: length must be 0 or more \(m\), got -0.01"),
+    (dict(sheath_length=-0.01), r"pose: sheath_length must be 0 or more"),
     (dict(pressure=-5e5), r"pose: pressure must be a finite gauge pressure in Pa \(not below "
                           r"vacuum"),
     (dict(pressure=float("inf")), r"pose: pressure must be a finite gauge pressure"),

@@ -179,6 +179,8 @@ class Twin:
                             ("roll", roll)):
             if not _is_finite_number(value):
                 raise ValueError(f"pose: {name} must be a finite number, got {value!r}")
+            if name in ("length", "sheath_length") and float(value) < 0.0:
+                raise ValueError(f"pose: {name} must be 0 or more (m), got {value!r}")
         pressure = _gauge_pressure(pressure, "pose")
         if self._state is None:
             self.reset()
