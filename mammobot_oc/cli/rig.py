@@ -82,10 +82,9 @@ def run_teleop_cli(args) -> int:
         with _port(args, rig) as port, DynamixelExecutor(rig, port=port) as executor:
             run_teleop(executor, read_keys(sys.stdin))
     except HardwareError as exc:
-        # open() failed (servo timeouts, wrong model, pressure device missing): one line, like
-        # the configuration and port errors that cli.main reports
-        print(f"mammobot-oc: error: rig teleop on {where}: {exc}", file=sys.stderr)
-        return 1
+        # open() failed (servo timeouts, wrong model, pressure device missing): an I/O error of
+        # the rig, which cli.main reports in one line like a port that cannot be opened
+        raise OSError(f"rig teleop on {where}: {exc}") from exc
     return 0
 
 
