@@ -75,3 +75,11 @@ def test_kinematics_over_predict_and_mechanics_fit(dataset):
                         np.log([1e-4, 1e9]), method="lm")
     # Table II's ordering: K1 (75.6 1/m in the paper) far above a fitted M2 (4.5 1/m)
     assert mae(k1, dataset) > 10.0 * mae(m2, dataset, np.exp(fit.x))
+
+
+def test_generator_rejects_a_negative_seed(tmp_path, capsys):
+    # (numpy's seed check used to end the script in a traceback)
+    with pytest.raises(SystemExit) as exit_:
+        load_generator().main(["--seed", "-1", "--out", str(tmp_path)])
+    assert exit_.value.code == 2 and "--seed: must be 0 or more" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())

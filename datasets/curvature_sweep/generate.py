@@ -167,10 +167,20 @@ def generate(out_dir: str | Path = HERE, seed: int = SEED, progress: bool = Fals
     return path
 
 
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 0:           # numpy's generators take non-negative seeds only
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {value}")
+    return value
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(HERE), help="output folder (default: this folder)")
-    parser.add_argument("--seed", type=int, default=SEED, help=f"random seed (default {SEED})")
+    parser.add_argument("--seed", type=_seed, default=SEED, help=f"random seed (default {SEED})")
     args = parser.parse_args(argv)
     path = generate(args.out, args.seed, progress=True)
     print(f"wrote {path} and {path.with_suffix('.yaml')}")
