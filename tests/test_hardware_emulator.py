@@ -408,6 +408,23 @@ def test_interrupt_ends_safe(emulator, protocol, caplog):
         ex.close()
 
 
+def test_second_ctrl_c_does_not_cut_the_safe_stop(emulator, protocol, monkeypatch):
+    # Ctrl-C arrives while the safe stop is venting: torque off must still follow
+    with DynamixelExecutor(_rig(protocol), port=emulator.port) as ex:
+        ex.apply(Command(insert_m=1.0))
+        vent = ex.regulator.vent
+
+        def vent_while_ctrl_c():
+            monkeypatch.undo()                                  # once: close() vents normally
+            os.kill(os.getpid(), signal.SIGINT)
+            vent()
+        monkeypatch.setattr(ex.regulator, "vent", vent_while_ctrl_c)
+        with pytest.raises(KeyboardInterrupt):
+            ex.safe_stop("operator stop")
+        assert _safe(emulator) and ex.state == "faulted"      # before close() vents again
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_watchdog_holds_when_commands_stop(emulator, protocol, caplog):
     rig = _rig(protocol, watchdog_timeout=0.1)
     # slow: still moving when held. 0.03 rad/s is 1 speed count on 2.0 and 3 on 1.0 (1.4 and

@@ -11,8 +11,10 @@ then refuses commands (:class:`~.errors.ExecutorFaulted`) until it is re-opened.
 from __future__ import annotations
 
 import abc
+import contextlib
 import dataclasses
 import logging
+import signal
 import threading
 import time
 
@@ -24,6 +26,28 @@ from .executor import ActuatorReport, AxisAngles, Command, PhaseRecord
 __all__ = ["CycleExecutor", "Reading"]
 
 log = logging.getLogger(__name__)
+
+
+@contextlib.contextmanager
+def _ctrl_c_deferred():
+    """Hold Ctrl-C back until the body (vent, torque off) has finished, then raise it.
+
+    Operators press Ctrl-C more than once; a second one must not cut the safe stop between the
+    vent and the torque-off writes. Only the main thread receives SIGINT, so elsewhere this is a
+    no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
+    if caught:
+        log.warning("Ctrl-C while venting and turning torque off was held back until they finished")
+        raise KeyboardInterrupt
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,15 +144,16 @@ class CycleExecutor(abc.ABC):
             if self.state == "closed":
                 return
             # again after a safe stop too: a vent that failed then (bus cut) may get through now
-            try:
-                failures = self._vent_and_torque_off()
-                for failure in failures:
-                    log.error("close: %s", failure)
-                if not failures:
-                    log.info("closed: pressure vented, torque off")
-            finally:
-                self._close_backend()          # the port is released whatever the vent did
-                self.state = "closed"
+            with _ctrl_c_deferred():
+                try:
+                    failures = self._vent_and_torque_off()
+                    for failure in failures:
+                        log.error("close: %s", failure)
+                    if not failures:
+                        log.info("closed: pressure vented, torque off")
+                finally:
+                    self._close_backend()          # the port is released whatever the vent did
+                    self.state = "closed"
 
     def __enter__(self):
         self.open()
@@ -211,10 +236,11 @@ class CycleExecutor(abc.ABC):
                 log.warning("safe stop on a closed executor (already vented, torque off): %s", reason)
                 return
             log.error("safe stop: %s", reason)
-            for failure in self._vent_and_torque_off():
-                log.error("safe stop: %s", failure)
-            self.state = "faulted"
-            self.fault_reason = reason
+            with _ctrl_c_deferred():
+                self.state = "faulted"
+                self.fault_reason = reason
+                for failure in self._vent_and_torque_off():
+                    log.error("safe stop: %s", failure)
 
     # ------------------------------------------------------------------ internals
     def _require_ready(self) -> None:
