@@ -194,6 +194,20 @@ def test_wire_time_and_return_delay_are_charged(protocol):
     assert elapsed >= wire * 0.99
 
 
+class _ExitsOnArrival(EmulatorConfig):
+    """A configuration that ends the emulator's process as it is unpickled there."""
+
+    def __reduce__(self):
+        return os._exit, (3,)
+
+
+def test_emulator_dying_at_start_is_a_clear_error():
+    emu = EmulatorProcess(_ExitsOnArrival())
+    with pytest.raises(RuntimeError, match=r"exited while starting \(exit code 3\)"):
+        emu.start()
+    assert not emu.alive
+
+
 def test_control_answers_stay_in_step_after_a_timeout():
     # an answer that arrives after its request timed out must not be taken as the next answer
     with EmulatorProcess(EmulatorConfig()) as emu:

@@ -710,11 +710,16 @@ class EmulatorProcess:
         conn = Connection(ours.detach())
         self._process, self._conn = process, conn
         self._finalizer = weakref.finalize(self, _shutdown, process, conn, self._lock)
-        conn.send(self.config)
-        if not conn.poll(timeout_s):
+        try:
+            conn.send(self.config)
+            if not conn.poll(timeout_s):
+                self.stop()
+                raise RuntimeError(f"the emulator did not start within {timeout_s:g} s")
+            self.port = conn.recv()
+        except (EOFError, OSError) as exc:        # the child died first: say so, not "EOFError"
             self.stop()
-            raise RuntimeError(f"the emulator did not start within {timeout_s:g} s")
-        self.port = conn.recv()
+            raise RuntimeError(f"the emulator process exited while starting (exit code "
+                               f"{process.poll()}); its own error, if any, is printed above") from exc
         log.info("Dynamixel emulator (protocol %g, IDs %s, pressure ID %s) on %s",
                  self.config.protocol, list(self.config.servo_ids), self.config.pressure_id,
                  self.port)
