@@ -513,8 +513,8 @@ def test_limits_hold_on_the_bus_for_any_command_sequence(emulator, protocol, com
     ids = {rig.axis(a).id: rig.axis(a) for a in rig.enabled_axes()}
     for e in _events(emulator.history(), "goal_position"):
         ax = ids[e.device_id]
-        # half a tick: goals are angles rounded to ticks
-        assert ax.min_angle - math.pi / 4096 <= ax.from_ticks(e.value) <= ax.max_angle + math.pi / 4096
+        # exact: goals at a limit round inward (tendon 20 deg is 227.56 ticks: 227, not 228)
+        assert ax.min_angle <= ax.from_ticks(e.value) <= ax.max_angle
     for e in _events(emulator.history(), "goal_pressure"):
         assert e.value * 100 <= rig.duty_cycle.p_max_abs
     # the next example starts where this one left the servos: within the limits, as on the rig

@@ -135,6 +135,20 @@ def test_axis_tick_conversion_round_trip():
         np.testing.assert_allclose(ax.from_ticks(ax.to_ticks(angle)), angle, atol=math.pi / 4096)
 
 
+@pytest.mark.parametrize("direction", [1, -1])
+def test_goal_ticks_never_round_past_a_limit(direction):
+    # 20 deg is 227.56 ticks and -5 deg is -56.89 from the zero pose (here 100 ticks): plain
+    # rounding lands 0.04 deg beyond each
+    ax = RigConfig().tendon.replace(direction=direction, zero_offset=100 * 2 * math.pi / 4096,
+                                    min_angle=-5 * DEG, max_angle=20 * DEG)
+    for limit in (ax.min_angle, ax.max_angle):
+        assert not ax.min_angle <= ax.from_ticks(ax.to_ticks(limit)) <= ax.max_angle
+        assert ax.min_angle <= ax.from_ticks(ax.goal_ticks(limit)) <= ax.max_angle
+        assert abs(ax.goal_ticks(limit) - ax.to_ticks(limit)) == 1
+    for angle in (0.0, 7 * DEG, 19.9 * DEG):          # away from the limits: plain rounding
+        assert ax.goal_ticks(angle) == ax.to_ticks(angle)
+
+
 # ---------------------------------------------------------------------- duty-cycle plans
 def _short(config=None, **safety):
     config = config or RigConfig()

@@ -93,6 +93,18 @@ class ServoAxisConfig(ParamSet):
         """Output angle (rad) to the raw goal position (ticks)."""
         return int(round((self.zero_offset + self.direction * angle) / RAD_PER_TICK))
 
+    def goal_ticks(self, angle: float) -> int:
+        """:meth:`to_ticks` for a goal: an angle within the limits never rounds to a tick beyond
+        them (rounding alone could pass a limit by up to half a tick, 0.044 deg)."""
+        ticks = self.to_ticks(angle)
+        # 1e-9 rad (a millionth of a tick): a goal planned exactly at a limit may carry float noise
+        if self.min_angle - 1e-9 <= angle <= self.max_angle + 1e-9:
+            inward = (-self.direction if self.from_ticks(ticks) > self.max_angle else
+                      self.direction if self.from_ticks(ticks) < self.min_angle else 0)
+            if inward and self.min_angle <= self.from_ticks(ticks + inward) <= self.max_angle:
+                ticks += inward
+        return ticks
+
     def from_ticks(self, ticks: int) -> float:
         """Raw present position (ticks) to the output angle (rad)."""
         return self.direction * (ticks * RAD_PER_TICK - self.zero_offset)

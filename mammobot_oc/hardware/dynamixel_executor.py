@@ -105,7 +105,7 @@ class DynamixelExecutor(CycleExecutor):
         self.bus.close()
 
     def _write_goals(self, goals: AxisAngles) -> None:
-        ticks = {self.config.axis(a).id: self.config.axis(a).to_ticks(getattr(goals, a))
+        ticks = {self.config.axis(a).id: self.config.axis(a).goal_ticks(getattr(goals, a))
                  for a in self.axes}
         self.bus.sync_write(self.table["goal_position"], ticks)
         self._goal_ticks = ticks
