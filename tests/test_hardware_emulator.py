@@ -488,6 +488,17 @@ def test_failed_open_leaves_torque_off(protocol, caplog):
     assert "open failed; could not vent" in caplog.text
 
 
+def test_rig_check_prints_the_raw_angle_for_zero_offset(protocol):
+    # a mirrored axis (direction -1) shows its output angle negated; the raw angle, which is what
+    # zero_offset takes, must be printed as it is
+    rig = _rig(protocol)
+    rig = rig.replace(tendon=rig.tendon.replace(direction=-1))
+    config = dataclasses.replace(emulator_config_for(rig), initial_ticks=((2, 1024),))  # 90 deg raw
+    with EmulatorProcess(config) as emu:
+        text = check_rig(rig, port=emu.port).table()
+    assert "-90.00 deg (1024 ticks, raw 90.00 deg)" in text
+
+
 def test_rig_check_reads_everything(emulator, protocol):
     check = check_rig(_rig(protocol), port=emulator.port)
     assert check.ok

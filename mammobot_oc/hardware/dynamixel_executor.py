@@ -18,7 +18,7 @@ import time
 
 from ..params import P_ATM_PA
 from .config import RigConfig
-from .control_table import PRESSURE_PA_PER_COUNT, pressure_table, servo_table
+from .control_table import PRESSURE_PA_PER_COUNT, RAD_PER_TICK, pressure_table, servo_table
 from .cycle_executor import CycleExecutor, Reading
 from .dxl_bus import DynamixelBus
 from .errors import DeviceError, HardwareError
@@ -202,7 +202,9 @@ def check_rig(config: RigConfig, *, port: str | None = None) -> RigCheck:
                 ticks = bus.read(ax.id, table["present_position"])
                 angle = ax.from_ticks(ticks)
                 travel = config.axis_travel_per_rad(axis)
-                reading = f"{math.degrees(angle):.2f} deg ({ticks} ticks)"
+                # the raw angle is what zero_offset takes (the output angle also depends on direction)
+                reading = (f"{math.degrees(angle):.2f} deg ({ticks} ticks, raw "
+                           f"{math.degrees(ticks * RAD_PER_TICK):.2f} deg)")
                 if travel is not None:
                     reading += f", {angle * travel * 1e3:.2f} mm"
                 torque = bus.read(ax.id, table["torque_enable"])
