@@ -13,7 +13,7 @@ import pytest
 
 from mammobot_oc.cli import main
 from mammobot_oc.hardware import Command, CommError, EmulatorConfig, EmulatorProcess, RigConfig, SimExecutor
-from mammobot_oc.hardware.teleop import command_for_key, read_keys
+from mammobot_oc.hardware.teleop import command_for_key, read_keys, run_teleop
 
 DEG = math.pi / 180
 # Wall-clock bound for one CLI run (a few short cycles plus interpreter start-up); only to stop a hang.
@@ -104,6 +104,14 @@ def test_teleop_keys_through_a_pty(tmp_path):
     assert proc.returncode == 0, stderr
     assert "'w': insert    0.87 mm" in out and "stopped: pressure vented, torque off" in out
     assert "safe stop: operator stop (space key)" in stderr
+
+
+def test_teleop_prints_to_the_current_stdout(capsys):
+    # the default output stream is looked up per call: a redirected sys.stdout gets the lines
+    with SimExecutor(RigConfig()) as ex:
+        assert run_teleop(ex, iter(["d", "x"])) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("keys:") and "'d': insert" in out
 
 
 def test_key_parsing():

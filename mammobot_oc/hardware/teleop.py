@@ -99,9 +99,14 @@ def _describe(report: ActuatorReport) -> str:
     return text
 
 
-def run_teleop(executor, keys: Iterable[str], out: TextIO = sys.stdout,
+def run_teleop(executor, keys: Iterable[str], out: TextIO | None = None,
                steps: TeleopSteps = TeleopSteps()) -> int:
-    """Apply one command per key on an open ``executor`` until quit; return the number applied."""
+    """Apply one command per key on an open ``executor`` until quit; return the number applied.
+
+    ``out`` defaults to the ``sys.stdout`` of the call (not of the import, which a redirection
+    made later would miss).
+    """
+    out = sys.stdout if out is None else out
     applied = 0
     print(KEY_HELP, file=out, flush=True)
     with contextlib.suppress(KeyboardInterrupt):
