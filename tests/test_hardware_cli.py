@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from mammobot_oc.cli import main
-from mammobot_oc.hardware import Command, CommError, EmulatorConfig, EmulatorProcess, RigConfig, SimExecutor
+from mammobot_oc.hardware import (Command, CommError, EmulatorConfig, EmulatorProcess, Fault, RigConfig,
+                                  SimExecutor, emulator_config_for, load_rig_config)
 from mammobot_oc.hardware.teleop import command_for_key, read_keys, run_teleop
 
 DEG = math.pi / 180
@@ -60,6 +61,31 @@ def test_rig_teleop_servo_timeouts_are_one_line_error(tmp_path, capsys):
     assert code == 1
     assert f"mammobot-oc: error: rig teleop on {emu.port}: ping ID 1" in err and "no status packet" in err
     assert "Traceback" not in err
+
+
+class _KeysAfterFault:
+    """stdin for teleop: before its first key, overloads servo 2 of the running rig."""
+
+    def __init__(self, emulator, keys):
+        self.emulator, self.keys, self.injected = emulator, keys, False
+
+    def read(self, n):
+        if not self.injected:
+            self.emulator.inject(Fault("overload", target_id=2))
+            self.injected = True
+        out, self.keys = self.keys[:n], self.keys[n:]
+        return out
+
+
+def test_rig_teleop_exit_code_says_whether_it_ended_on_a_fault(tmp_path, capsys, monkeypatch):
+    config = str(_short_config(tmp_path))
+    with EmulatorProcess(emulator_config_for(load_rig_config(config))) as emu:
+        monkeypatch.setattr(sys, "stdin", _KeysAfterFault(emu, "w"))
+        assert main(["rig", "teleop", "--config", config, "--port", emu.port]) == 1
+        assert "fault: " in capsys.readouterr().out
+        emu.inject(Fault("clear"))
+        monkeypatch.setattr(sys, "stdin", _Stream("d "))          # one command, then the stop key
+        assert main(["rig", "teleop", "--config", config, "--port", emu.port]) == 0
 
 
 def _cli(*args):

@@ -14,7 +14,7 @@ import time
 
 from ..hardware import (DEFAULT_RIG_FILE, DynamixelExecutor, EmulatorProcess, HardwareError,
                         check_rig, emulator_config_for, load_rig_config)
-from ..hardware.teleop import read_keys, run_teleop
+from ..hardware.teleop import OPERATOR_STOP, read_keys, run_teleop
 
 
 def register(sub) -> None:
@@ -76,16 +76,22 @@ def run_teleop_cli(args) -> int:
         from ..hardware import SimExecutor
         with SimExecutor(rig) as executor:
             run_teleop(executor, read_keys(sys.stdin))
-        return 0
+            return _teleop_exit_code(executor)
     where = "the emulator" if args.emulate else (args.port or rig.bus.port)
     try:
         with _port(args, rig) as port, DynamixelExecutor(rig, port=port) as executor:
             run_teleop(executor, read_keys(sys.stdin))
+            return _teleop_exit_code(executor)
     except HardwareError as exc:
         # open() failed (servo timeouts, wrong model, pressure device missing): an I/O error of
         # the rig, which cli.main reports in one line like a port that cannot be opened
         raise OSError(f"rig teleop on {where}: {exc}") from exc
-    return 0
+
+
+def _teleop_exit_code(executor) -> int:
+    # 1 if the session ended on a fault (already printed by run_teleop), so scripts can tell;
+    # the stop key is an intended stop
+    return 1 if executor.state == "faulted" and executor.fault_reason != OPERATOR_STOP else 0
 
 
 def run_emulate(args) -> int:

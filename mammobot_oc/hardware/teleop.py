@@ -24,7 +24,7 @@ from typing import Iterable, Iterator, TextIO
 from .errors import CommandRefused, HardwareError
 from .executor import ActuatorReport, Command
 
-__all__ = ["TeleopSteps", "command_for_key", "read_keys", "run_teleop", "KEY_HELP"]
+__all__ = ["TeleopSteps", "command_for_key", "read_keys", "run_teleop", "KEY_HELP", "OPERATOR_STOP"]
 
 KEY_HELP = ("keys: w/Up insert, s/Down retract, d/Right pull tendon, a/Left release tendon, "
             "e/q roll +/-, space stop (vent), x quit")
@@ -32,6 +32,8 @@ KEY_HELP = ("keys: w/Up insert, s/Down retract, d/Right pull tendon, a/Left rele
 _ARROWS = {"\x1b[A": "w", "\x1b[B": "s", "\x1b[C": "d", "\x1b[D": "a"}
 _QUIT = {"x", "X", "\x03", "\x04"}
 _STOP = " "
+#: The safe-stop reason of the stop key: an intended stop, unlike a fault.
+OPERATOR_STOP = "operator stop (space key)"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -114,7 +116,7 @@ def run_teleop(executor, keys: Iterable[str], out: TextIO | None = None,
             if key in _QUIT:
                 break
             if key == _STOP:
-                executor.safe_stop("operator stop (space key)")
+                executor.safe_stop(OPERATOR_STOP)
                 print("stopped: pressure vented, torque off", file=out, flush=True)
                 break
             command = command_for_key(key, steps)
