@@ -117,6 +117,8 @@ def test_rig_params_defaults_and_checks():
         DutyCycleParams(p_high_abs=160e3)
     with pytest.raises(ParamError, match="p_low_abs must not exceed"):
         DutyCycleParams(p_low_abs=140e3, p_high_abs=135e3)
+    with pytest.raises(ParamError, match="retract_step .* must be smaller than insert_step"):
+        DutyCycleParams.from_dict({"retract_step": "20 deg"})
     drive = DriveParams.from_dict({"insert_per_rad": "0.2 mm/deg"})
     np.testing.assert_allclose(drive.insert_per_rad * math.radians(20), 4e-3)
     with pytest.raises(ParamError, match="expected a number"):

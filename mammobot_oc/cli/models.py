@@ -5,7 +5,6 @@ from __future__ import annotations
 import itertools
 import warnings
 
-import numpy as np
 
 from ..models import get_model, model_names
 from ..params import P_ATM_PA, ParamWarning, load_robot_params

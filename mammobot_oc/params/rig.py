@@ -72,6 +72,10 @@ class DutyCycleParams(ParamSet):
         if self.p_high_abs > self.p_max_abs:
             errors.append(f"p_high_abs = {self.p_high_abs / 1e3:g} kPa exceeds the safety limit "
                           f"p_max_abs = {self.p_max_abs / 1e3:g} kPa")
+        if self.retract_step >= self.insert_step:
+            errors.append(f"retract_step ({math.degrees(self.retract_step):g} deg) must be smaller "
+                          f"than insert_step ({math.degrees(self.insert_step):g} deg), or a growth "
+                          f"cycle never advances the catheter")
         return errors
 
     @property
