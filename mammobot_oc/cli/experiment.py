@@ -39,6 +39,9 @@ def register(sub) -> None:
     p.add_argument("--protocols", metavar="FILE.yaml",
                    help="protocol placement and stop rules (default: the shipped one)")
     p.add_argument("--seed", type=_seed, default=0, metavar="N")
+    p.add_argument("--twin-sample", type=_twin_sample, metavar="N",
+                   help="draw the twin's uncertain parameters (sample_twin_params(N)) around "
+                        "--twin-params or the rig's twin")
     p.add_argument("--max-targets", type=_positive, metavar="N",
                    help="run only the first N reference points")
     p.add_argument("--no-progress", action="store_true", help="no progress output")
@@ -54,6 +57,15 @@ def _seed(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"--seed must be a non-negative integer, got {text!r}")
     return value
+
+
+def _twin_sample(text: str) -> int:
+    import argparse
+    try:
+        return _seed(text)
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"--twin-sample must be a non-negative integer, got "
+                                         f"{text!r}") from None
 
 
 def _positive(text: str) -> int:
@@ -112,7 +124,8 @@ def _run(args) -> int:
                                   model=args.model, model_name=args.model_name,
                                   controller_config=args.controller_config,
                                   protocols=args.protocols, seed=args.seed,
-                                  progress=not args.no_progress, max_targets=args.max_targets)
+                                  progress=not args.no_progress, max_targets=args.max_targets,
+                                  twin_sample=args.twin_sample)
         result = run_experiment(config)
         results[name] = result
         print(result.table())

@@ -49,6 +49,7 @@ class ExperimentConfig:
     seed: int = 0
     progress: bool = True
     max_targets: int | None = None      # run only the first N points (quick looks, tests)
+    twin_sample: int | None = None      # twin parameters drawn by sample_twin_params(N, base)
 
     def __post_init__(self):
         if self.experiment not in EXPERIMENTS:
@@ -58,6 +59,10 @@ class ExperimentConfig:
             raise ExperimentError("--targets FILE.csv applies to the target experiment only")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ExperimentError(f"seed must be a non-negative integer, got {self.seed!r}")
+        if self.twin_sample is not None and (isinstance(self.twin_sample, bool) or not isinstance(
+                self.twin_sample, int) or self.twin_sample < 0):
+            raise ExperimentError(f"twin_sample must be a non-negative integer or None, got "
+                                  f"{self.twin_sample!r}")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -157,6 +162,24 @@ def phantom_penetrations(cycles: pd.DataFrame, phantom, groups):
     return out
 
 
+def _twin_params(config: ExperimentConfig):
+    """The twin parameters of the run: ``twin_params`` (else the rig file's twin), drawn anew
+    from :data:`~mammobot_oc.twin.PARAM_RANGES` when ``twin_sample`` is set; ``None``: the rig's."""
+    if not config.twin_params and config.twin_sample is None:
+        return None
+    from ..twin import load_twin_params, sample_twin_params
+    if config.twin_params:
+        base = load_twin_params(config.twin_params)
+    else:
+        from ..rig import load_rig
+        # the rig's own twin file is the base of the draw (nothing is opened by load_rig)
+        twin_file = load_rig(config.rig).spec.twin_file
+        base = load_twin_params(twin_file) if twin_file is not None else load_twin_params()
+    if config.twin_sample is None:
+        return base
+    return sample_twin_params(config.twin_sample, base)
+
+
 def run_experiment(config: ExperimentConfig) -> ExperimentResult:
     """Run one experiment and write its folder; see the module docstring."""
     protocols = load_protocols(config.protocols)
@@ -184,9 +207,9 @@ def run_experiment(config: ExperimentConfig) -> ExperimentResult:
 def _run(config, protocols, reference, diagonal, controller, out, paths) -> ExperimentResult:
     from ..rig import load_rig
     rig_kwargs = {"seed": config.seed}
-    if config.twin_params:
-        from ..twin import load_twin_params
-        rig_kwargs["twin_params"] = load_twin_params(config.twin_params)
+    twin = _twin_params(config)
+    if twin is not None:
+        rig_kwargs["twin_params"] = twin
     with load_rig(config.rig, **rig_kwargs) as rig:
         record = {"experiment": dataclasses.asdict(config),
                   "controller": controller.describe() if hasattr(controller, "describe") else
