@@ -12,6 +12,7 @@ switching:                 # the default: the paper's law with the proportional 
   deadband: 0.0 mm
   tendon_phase: low
   blind_growth: 10 mm      # unseen tip at the retracted start: grow while shorter than this
+  carry_offset: true       # along a path, keep the tendon correction of the previous target
 
 switching-paper:           # exactly as printed: the three modes re-tested every cycle
   variant: paper

@@ -58,11 +58,11 @@ def test_phantom_walls(protocols):
     assert ph.names == ("A", "B")
     ref = ph.reference()
     assert ref.groups[0] == "A" and ref.groups[-1] == "B"
-    assert ref.starts_from_home(ref.groups.index("B"))
+    assert not ref.starts_from_home(ref.groups.index("B"))     # retracted to the bifurcation
     inside = ph.centreline_m("A")[-1]
     np.testing.assert_allclose(ph.penetration_m(inside, "A"), 0.0)
     outside = inside + np.array([ph.half_width + 1.5e-3, 0.0])
-    depth = ph.penetration_m(outside, "A")
+    depth = ph.penetration_m(outside, "A", radius_m=0.0)
     assert 0.0 < depth[0] <= 1.5e-3 + 1e-12
 
 
@@ -142,11 +142,11 @@ def test_trajectory_and_phantom_figures(protocols):
     result = run(ModelRig(m2, seed=0), SwitchingController(m2), ref, on_cycle=rows.append)
     cycles = pd.DataFrame(rows)
     pen = phantom_penetrations(cycles, ph, ref.groups)
-    assert set(pen) == {"A", "B"} and all(p["count"] >= 0 for p in pen.values())
+    assert set(pen) == {"A", "A back", "B", "total"} and all(p["count"] >= 0 for p in pen.values())
     m = compute_metrics(result, cycles, experiment="phantom", rig="stand-in", diagonal_mm=80.0)
     fig = fig_phantom(dict(m, _groups=ref.groups), cycles, ph, pen)
     labels = [line.get_label() for line in fig.get_axes()[0].get_lines()]
-    assert any(label.startswith("branch A") for label in labels)
+    assert any(label.startswith("A:") for label in labels)
     fig = fig_trajectory(m, cycles, ref.points[:, :2] * 1e3)
     ref_line = fig.get_axes()[0].get_lines()[1]
     np.testing.assert_allclose(ref_line.get_xdata(), ref.points[:, 0] * 1e3)

@@ -14,7 +14,8 @@ Per target: ``home()`` (when the reference says so, as the paper starts every ta
 retracted robot), ``controller.reset(report, limits)``, then cycles of
 
 1. ``observation = rig.observer.observe()`` and ``truth = rig.truth()`` (the rig's clock);
-2. the stop rules (:class:`StopRules`) on that observation: converged (tip error below
+2. the stop rules (:class:`StopRules`) on that observation: passed (a path's waypoint, see
+   :attr:`Reference.pass_tolerance`), converged (tip error below
    ``tolerance`` for ``dwell`` consecutive observations), settled (the controller held for
    ``dwell`` cycles without converging), maximum cycles, rig-clock and wall deadlines, no progress
    (the best error has not improved by ``progress_min`` in ``no_progress_cycles``), saturation
@@ -51,7 +52,10 @@ from .base import HOLD_MODES, ControlError, Decision, Target
 from .model import catheter_lead
 
 __all__ = ["StopRules", "Reference", "TargetOutcome", "RunResult", "CycleLog", "run",
-           "COLUMNS", "WALL_COLUMNS", "Progress"]
+           "COLUMNS", "WALL_COLUMNS", "Progress", "REACHED"]
+
+#: Stop reasons of a target that was reached: converged onto, or a waypoint passed.
+REACHED = ("converged", "passed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,13 +91,20 @@ class Reference:
     ``home_each``: start every target from the retracted robot (target positioning); else go on
     from where the previous target left the robot (a trajectory as a series of target steps).
     ``preview``: how many following points a :class:`Target` carries.
-    ``groups``: optional label per point (e.g. a phantom branch); ``home`` before each new group.
+    ``groups``: optional label per point (e.g. a phantom branch); ``home`` before each new group
+    unless ``home_groups`` is False (the reference then goes back on its own points, e.g. a
+    retraction to a bifurcation).
+    ``pass_tolerance``: optional per point, m: ``0`` for a target that must converge under the
+    stop rules, ``> 0`` for a waypoint of a path, passed (stop reason ``passed``) as soon as one
+    valid observation puts the tip within that planar distance of it.
     """
 
     points: np.ndarray
     home_each: bool = True
     preview: int = 0
     groups: tuple[str, ...] | None = None
+    home_groups: bool = True
+    pass_tolerance: tuple[float, ...] | None = None
 
     def __post_init__(self):
         p = np.asarray(self.points, float)
@@ -106,6 +117,12 @@ class Reference:
         if self.groups is not None and len(self.groups) != len(p):
             raise ControlError(f"Reference.groups has {len(self.groups)} labels for {len(p)} "
                                f"points")
+        if self.pass_tolerance is not None:
+            tol = tuple(float(t) for t in self.pass_tolerance)
+            if len(tol) != len(p) or not all(math.isfinite(t) and t >= 0.0 for t in tol):
+                raise ControlError(f"Reference.pass_tolerance must give one finite value >= 0 m "
+                                   f"per point ({len(p)}), got {self.pass_tolerance!r}")
+            object.__setattr__(self, "pass_tolerance", tol)
 
     @classmethod
     def targets(cls, points, **kw) -> "Reference":
@@ -127,7 +144,19 @@ class Reference:
     def starts_from_home(self, i: int) -> bool:
         if i == 0 or self.home_each:
             return True
-        return self.groups is not None and self.groups[i] != self.groups[i - 1]
+        return (self.home_groups and self.groups is not None
+                and self.groups[i] != self.groups[i - 1])
+
+    def passing(self, i: int) -> float:
+        """The waypoint tolerance of point ``i`` (m; 0: a target that must converge)."""
+        return 0.0 if self.pass_tolerance is None else self.pass_tolerance[i]
+
+    def subset(self, n: int) -> "Reference":
+        """The first ``n`` points (quick looks), with their labels and tolerances."""
+        return dataclasses.replace(
+            self, points=self.points[:n],
+            groups=None if self.groups is None else self.groups[:n],
+            pass_tolerance=None if self.pass_tolerance is None else self.pass_tolerance[:n])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -270,7 +299,7 @@ class Progress:
         if self.tty:
             self.stream.write("\r" + " " * 78 + "\r")
         self.stream.write(f"target {outcome.index + 1}/{self.total}: "
-                          f"{'converged' if outcome.converged else outcome.reason} after "
+                          f"{outcome.reason} after "
                           f"{outcome.cycles} cycles, error {outcome.error * 1e3:.3f} mm\n")
         self.stream.flush()
 
@@ -356,7 +385,8 @@ def run(rig, controller, reference: Reference, *, log: str | Path | CycleLog | N
                 report = executor.home()
             controller.reset(report, executor.limits)
             outcome, report = _run_target(rig, controller, target, report, rules, cycle_log,
-                                          progress, wall_clock, on_cycle, state, extra)
+                                          progress, wall_clock, on_cycle, state, extra,
+                                          passing=reference.passing(i))
             outcomes.append(outcome)
             progress.target_done(outcome)
             if outcome.reason in ("executor not ready",):
@@ -382,7 +412,7 @@ def run(rig, controller, reference: Reference, *, log: str | Path | CycleLog | N
 
 
 def _run_target(rig, controller, target, report, rules, cycle_log, progress, wall_clock,
-                on_cycle, state, extra):
+                on_cycle, state, extra, passing=0.0):
     executor = rig.executor
     t_start = rig.clock.now()
     wall_start = wall_clock()
@@ -409,7 +439,9 @@ def _run_target(rig, controller, target, report, rules, cycle_log, progress, wal
         lead = catheter_lead(obs)
 
         reason = ""
-        if within >= rules.dwell:
+        if passing > 0.0 and obs.valid and error < passing:
+            reason = "passed"        # a path's waypoint: passed, not converged onto
+        elif within >= rules.dwell:
             reason = "converged"
         elif getattr(executor, "state", "ready") in ("faulted", "closed"):
             # "holding" (the watchdog stopped the servos while the loop observed) is not a stop:
@@ -484,6 +516,6 @@ def _run_target(rig, controller, target, report, rules, cycle_log, progress, wal
         n += 1
         state["cycle"] += 1
     outcome = TargetOutcome(target.index, tuple(float(v) for v in target.position),
-                            reason == "converged", reason, n, error, truth_error, arc, truth_arc,
+                            reason in REACHED, reason, n, error, truth_error, arc, truth_arc,
                             t_start, rig.clock.now())
     return outcome, report

@@ -30,6 +30,11 @@ Variants (``controllers/switching.yaml``):
 - ``latched`` (the default controller ``switching``): once in the proportional stage it stays there
   until ``|e_l|`` exceeds ``epsilon_l`` again (the deflection test is not re-checked), and within
   ``deadband`` of the target it holds.
+- ``carry_offset`` (on for ``switching``): along a path (a target reached from the previous one,
+  not from the retracted start) the deflection mode aims at the model's ``d*`` plus the tendon
+  offset ``d - d*`` the proportional stage left at the previous target. Without it each new
+  waypoint's deflection puts the model's bare value back, undoing the correction: on the duct
+  phantom's branch A the tip swung up to 5.7 mm past the outer wall (3 entries); with it 0.1 mm.
 - ``open-loop`` (Fig. 6's model-based controllers, kinematics K2 or mechanics M2): modes 1-2 only,
   with fine thresholds, then ``settled`` (hold): whatever offset the model leaves stays.
 """
@@ -79,6 +84,10 @@ class SwitchingSettings(ParamSet):
                                 "executor's catheter length estimate is below this (the tip is "
                                 "still inside the channel, unseen, at the retracted start)",
                                 bounds=(0.0, 0.2), edge_unit="mm")
+    carry_offset: bool = param(False, "1", "on a path (a target reached from the previous one, "
+                               "not from the retracted start) the deflection mode aims at the "
+                               "model's value plus the tendon offset the proportional stage left "
+                               "at the previous target, not at the model's bare value")
 
 
 def load_switching_settings(path, section: str) -> SwitchingSettings:
@@ -107,7 +116,7 @@ class SwitchingController:
     """
 
     log_fields = ("l_m", "kappa_per_m", "l_star_m", "kappa_star_per_m", "l_t0_star_m",
-                  "d_star_m", "d_m", "e_l_m", "e_t_m", "lead_m", "latched")
+                  "d_star_m", "d_m", "e_l_m", "e_t_m", "lead_m", "latched", "d_offset_m")
 
     def __init__(self, model: ControlModel, settings: SwitchingSettings | None = None, *,
                  name: str = "switching"):
@@ -117,6 +126,8 @@ class SwitchingController:
         self.limits = None
         self._latched = False
         self._target_index = None
+        self._offset = 0.0          # tendon offset carried along a path (carry_offset)
+        self._model_d_star = None   # the model's d* of the present target
 
     def describe(self) -> dict:
         return {"name": self.name, "settings": self.settings.to_dict(),
@@ -126,6 +137,14 @@ class SwitchingController:
         self.limits = limits
         self._latched = False
         self._target_index = None
+        continuing = (report is not None and self._model_d_star is not None
+                      and float(report.catheter_length_m) >= self.settings.blind_growth)
+        if self.settings.carry_offset and continuing:
+            # what the proportional stage corrected at the previous target stays corrected
+            self._offset = float(report.tendon_travel_m) - self._model_d_star
+        else:
+            self._offset = 0.0
+        self._model_d_star = None
 
     # ------------------------------------------------------------------ the law
     def step(self, observation, target: Target, report) -> Decision:
@@ -161,7 +180,9 @@ class SwitchingController:
         l_star = min(max(l_star, lo), hi)
         d_star = self.model.tendon_displacement(l_star, kappa_star)
         t_lo, t_hi = lim.tendon_range_m
-        d_star = min(max(d_star, t_lo), t_hi)
+        self._model_d_star = min(max(d_star, t_lo), t_hi)
+        d_star = min(max(d_star + self._offset, t_lo), t_hi)
+        info["d_offset_m"] = self._offset
         e_l, e_t = l_star - l, d_star - d
         info.update(l_m=l, kappa_per_m=kappa, l_star_m=l_star, kappa_star_per_m=kappa_star,
                     l_t0_star_m=l_star - d_star, d_star_m=d_star, e_l_m=e_l, e_t_m=e_t)

@@ -110,27 +110,57 @@ def fig_trajectory(metrics: Mapping, cycles: pd.DataFrame, reference_mm: np.ndar
 
 
 def fig_phantom(metrics: Mapping, cycles: pd.DataFrame, phantom, penetrations: Mapping) -> Figure:
-    """Fig. 10: the tip's path in each branch with the duct's walls."""
+    """Fig. 10: the catheter tip's path into each branch with the duct's walls.
+
+    The walls are the boundary of the lumen (the union of every branch's tube), drawn as the zero
+    contour of the wall distance; each leg of the reference (a branch, the way back from one) is
+    one line; the reference points are red (waypoints small, a branch's end large); the cycles
+    whose tip body was past a wall are marked with crosses.
+    """
     fig = Figure(figsize=(6.0, 7.0), constrained_layout=True)
     ax = fig.add_subplot()
+    lines = np.vstack([phantom.centreline_m(b) for b in phantom.names]) * 1e3
+    pad = phantom.half_width * 1e3 + 2.0
+    gx = np.linspace(lines[:, 0].min() - pad, lines[:, 0].max() + pad, 240)
+    gy = np.linspace(min(lines[:, 1].min(), 0.0) - pad, lines[:, 1].max() + pad, 320)
+    X, Y = np.meshgrid(gx, gy)
+    dist = phantom.wall_distance_m(np.column_stack([X.ravel(), Y.ravel()]) * 1e-3) * 1e3
+    ax.contourf(X, Y, dist.reshape(X.shape), levels=[-1e9, 0.0], colors=["#e8eef6"])
+    ax.contour(X, Y, dist.reshape(X.shape), levels=[0.0], colors=["0.3"], linewidths=1.2)
     for branch in phantom.names:
         line = phantom.centreline_m(branch) * 1e3
-        for side in (-1, 1):
-            ax.plot(*_offset(line, side * phantom.half_width * 1e3).T, color="0.4", lw=1)
-        pts = phantom.branch_points_m(branch) * 1e3
-        ax.plot(pts[:, 0], pts[:, 1], "r.", ms=4)
-        ax.annotate(branch, line[-1], fontsize=12)
-    c = _steps(cycles)
+        ax.plot(line[:, 0], line[:, 1], color="0.6", lw=0.6, ls=":")
+        ax.annotate(branch, line[-1] + np.array([0.8, 0.8]), fontsize=12)
     groups = metrics.get("_groups")
-    for i, (branch, part) in enumerate(_by_branch(c, groups)):
-        ax.plot(part["truth_catheter_x_mm"], part["truth_catheter_y_mm"], lw=0.8,
-                label=f"branch {branch}: {penetrations.get(branch, {}).get('count', 0)} "
-                      f"penetrations")
+    c = _steps(cycles)
+    if groups is not None:
+        ref = phantom.points_m()[:len(groups)] * 1e3
+        ends = [i for i in phantom.ends().values() if i < len(ref)]
+        ax.plot(ref[:, 0], ref[:, 1], "r.", ms=4, label="reference points")
+        ax.plot(ref[ends, 0], ref[ends, 1], "o", mfc="none", mec="red", ms=8,
+                label="branch ends")
+    prefix = "truth_catheter" if c["truth_catheter_x_mm"].notna().any() else "obs_catheter"
+    for branch, part in _by_branch(c, groups):
+        pen = penetrations.get(branch, {})
+        label = f"{branch}: {pen.get('count', 0)} penetrations"
+        if pen.get("time_s") is not None:
+            label += f", {pen['time_s']:.0f} s"
+        ax.plot(part[f"{prefix}_x_mm"], part[f"{prefix}_y_mm"], lw=0.9, label=label)
+    pts = c[[f"{prefix}_x_mm", f"{prefix}_y_mm"]].to_numpy(float)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts):
+        out = phantom.penetration_m(pts * 1e-3) > 0
+        if out.any():
+            ax.plot(pts[out, 0], pts[out, 1], "kx", ms=4, label="tip past a wall")
     ax.set_aspect("equal")
     ax.set_xlabel("x [mm] (lateral)")
     ax.set_ylabel("y [mm] (insertion)")
-    ax.legend(fontsize=8)
-    ax.set_title("phantom: catheter tip (truth) in the duct")
+    ax.legend(fontsize=7, loc="lower right")
+    total = penetrations.get("total", {})
+    ax.set_title(f"phantom ({metrics.get('controller', '')}): catheter tip "
+                 f"({'truth' if prefix.startswith('truth') else 'vision'})"
+                 + (f", {total['time_s']:.0f} s, {total['count']} penetrations"
+                    if "time_s" in total else ""), fontsize=9)
     return fig
 
 

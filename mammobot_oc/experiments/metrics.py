@@ -116,6 +116,7 @@ def outcomes_from_cycles(cycles: pd.DataFrame, controller: str = "") -> RunResul
     (inverse CC) and the true catheter length, as the runner computes them.
     """
     from ..control import TargetOutcome, cc_config
+    from ..control.runner import REACHED
     outcomes = []
     for index, group in cycles.groupby("target", sort=True):
         end = group[group["mode"] == "end"]
@@ -126,7 +127,7 @@ def outcomes_from_cycles(cycles: pd.DataFrame, controller: str = "") -> RunResul
         arc = cc_config(float(ox), float(oy))[0] if np.isfinite([ox, oy]).all() else math.nan
         outcomes.append(TargetOutcome(
             int(index), (e["target_x_mm"] * 1e-3, e["target_y_mm"] * 1e-3, e["target_z_mm"] * 1e-3),
-            e["stop_reason"] == "converged", str(e["stop_reason"]), int(e["target_cycle"]),
+            e["stop_reason"] in REACHED, str(e["stop_reason"]), int(e["target_cycle"]),
             float(e["error_mm"]) * 1e-3, float(e["truth_error_mm"]) * 1e-3, arc,
             float(e["truth_catheter_length_mm"]) * 1e-3, float(group["t_obs_s"].iloc[0]),
             float(e["t_obs_s"])))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pandas as pd
@@ -142,15 +143,35 @@ class Polyline(ParamSet):
 
 @dataclasses.dataclass(frozen=True)
 class PhantomProtocol(ParamSet):
-    """A 2-D duct: a trunk and branches (centrelines) with walls ``half_width`` away. SI."""
+    """A 2-D duct: a trunk and branches (centrelines) with walls ``half_width`` away. SI.
+
+    The duct's lumen is the union of the tubes of radius ``half_width`` around the trunk and every
+    branch's centreline (a Y seen from above); its walls are the boundary of that union. The
+    reference enters the branches in order: the trunk's points (``trunk_spacing`` apart), then the
+    branch's (``spacing`` apart, denser: they steer the robot into the branch). Every point but a
+    branch's last is a waypoint, passed once the tip is within ``pass_tolerance`` of it; the
+    branch's last point is a target that converges under the stop rules (``reached``). Between
+    branches the robot goes back along its branch to the bifurcation (``between: retract``) or is
+    homed and grows the trunk again (``between: home``).
+    """
 
     kind = "duct phantom"
 
     half_width: float = param(4e-3, "m", "lumen radius", bounds=(0.0, 0.1), open_lower=True, **_M)
+    tip_radius: float = param(0.6e-3, "m", "radius of the tracked tip (the catheter's): a "
+                              "penetration is the tip's body past the wall", bounds=(0.0, 0.05),
+                              **_M)
     spacing: float = param(5e-3, "m", "reference points along each branch", bounds=(0.0, 0.1),
                            open_lower=True, **_M)
+    trunk_spacing: float = param(25e-3, "m", "reference points along the trunk (straight: the "
+                                 "robot grows it in insertion mode)", bounds=(0.0, 1.0),
+                                 open_lower=True, **_M)
     skip: float = param(8e-3, "m", "no reference points this close to the base",
                         bounds=(0.0, 1.0), **_M)
+    pass_tolerance: float = param(1.5e-3, "m", "a waypoint is passed within this planar distance",
+                                  bounds=(0.0, 0.05), **_M)
+    between: Literal["retract", "home"] = param("retract", "1", "between branches: back to the "
+                                                "bifurcation along the branch, or home")
     trunk: Polyline = dataclasses.field(default_factory=Polyline)
     branches: tuple[Polyline, ...] = ()
 
@@ -160,46 +181,109 @@ class PhantomProtocol(ParamSet):
             return ["branches: give at least one branch (name, x, y)"]
         if any(not n for n in names) or len(set(names)) != len(names):
             return [f"branches need distinct non-empty names, got {names}"]
+        trunk_end = self.trunk.points()[-1]
+        for b in self.branches:
+            if not np.allclose(b.points()[0], trunk_end, atol=1e-9):
+                return [f"branches: {b.name}: starts at {(b.points()[0] * 1e3).round(3).tolist()} "
+                        f"mm, not at the trunk's end {(trunk_end * 1e3).round(3).tolist()} mm "
+                        f"(the bifurcation)"]
+        if self.pass_tolerance >= self.half_width:
+            return [f"pass_tolerance ({self.pass_tolerance * 1e3:g} mm) must be below half_width "
+                    f"({self.half_width * 1e3:g} mm): a waypoint is passed inside the lumen"]
         return []
 
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(b.name for b in self.branches)
 
-    def centreline_m(self, branch: str) -> np.ndarray:
-        b = {p.name: p for p in self.branches}[branch].points()
-        trunk = self.trunk.points()
-        return np.vstack([trunk, b[1:]]) if np.allclose(trunk[-1], b[0]) else np.vstack([trunk, b])
+    @property
+    def bifurcation_m(self) -> np.ndarray:
+        return self.trunk.points()[-1]
 
-    def branch_points_m(self, branch: str) -> np.ndarray:
-        pts = _resample(self.centreline_m(branch), self.spacing)
+    def centreline_m(self, branch: str) -> np.ndarray:
+        """Trunk and branch as one polyline from the base (m)."""
+        b = {p.name: p for p in self.branches}[branch].points()
+        return np.vstack([self.trunk.points(), b[1:]])
+
+    def _trunk_points(self) -> np.ndarray:
+        pts = _resample(self.trunk.points(), self.trunk_spacing)
         return pts[np.hypot(pts[:, 0], pts[:, 1]) > self.skip]
 
+    def _beyond(self, branch: str) -> np.ndarray:
+        """The branch's reference points beyond the bifurcation (m)."""
+        return _resample({p.name: p for p in self.branches}[branch].points(), self.spacing)
+
+    def branch_points_m(self, branch: str) -> np.ndarray:
+        """Reference points from the base into ``branch`` (trunk, then branch)."""
+        return np.vstack([self._trunk_points(), self._beyond(branch)])
+
+    def _legs(self) -> list[tuple[str, np.ndarray, bool]]:
+        """(label, points, ends_a_branch) in the order the reference visits them."""
+        legs = []
+        for k, name in enumerate(self.names):
+            if k and self.between == "retract":
+                # back along the previous branch's own points (the tendon relaxes with them; a
+                # straight retraction at the branch's bend sweeps the tip across its outer wall)
+                back = self._beyond(self.names[k - 1])[:-1][::-1]
+                legs.append((f"{self.names[k - 1]} back",
+                             np.vstack([back, self.bifurcation_m[None, :]]), False))
+                legs.append((name, self._beyond(name), True))
+            else:
+                legs.append((name, self.branch_points_m(name), True))
+        return legs
+
     def points_m(self) -> np.ndarray:
-        return np.vstack([self.branch_points_m(b) for b in self.names])
+        return np.vstack([pts for _, pts, _ in self._legs()])
 
     def groups(self) -> tuple[str, ...]:
         out: list[str] = []
-        for b in self.names:
-            out += [b] * len(self.branch_points_m(b))
+        for label, pts, _ in self._legs():
+            out += [label] * len(pts)
         return tuple(out)
 
+    def ends(self) -> dict[str, int]:
+        """Index of each branch's last reference point (reached when it converged)."""
+        out, i = {}, 0
+        for label, pts, final in self._legs():
+            i += len(pts)
+            if final:
+                out[label] = i - 1
+        return out
+
+    def pass_tolerances(self) -> tuple[float, ...]:
+        ends = set(self.ends().values())
+        return tuple(0.0 if i in ends else self.pass_tolerance for i in range(len(self.groups())))
+
     def reference(self) -> Reference:
-        return Reference(self.points_m(), home_each=False, preview=10, groups=self.groups())
+        return Reference(self.points_m(), home_each=False, preview=10, groups=self.groups(),
+                         home_groups=self.between == "home",
+                         pass_tolerance=self.pass_tolerances())
 
-    def penetration_m(self, points_m, branch: str, radius_m: float = 0.0) -> np.ndarray:
-        """Depth (m, >= 0) by which a body of ``radius_m`` at each point passes the duct wall.
+    def lumen_of(self, label: str) -> str:
+        """The branch whose lumen a reference label's leg runs in ("A back" runs in A)."""
+        return label.split(" ")[0]
 
-        The lumen is the tube around the trunk and the branch's centreline; 0 inside.
+    def wall_distance_m(self, points_m, branch: str | None = None) -> np.ndarray:
+        """Signed distance (m) of each point to the wall: < 0 inside the lumen, > 0 past it.
+
+        ``branch``: that branch's tube (trunk + branch) only; None: the whole duct (the union).
         """
         pts = np.atleast_2d(np.asarray(points_m, float))[:, :2]
-        line = self.centreline_m(branch)
         dist = np.full(len(pts), np.inf)
-        for a, b in zip(line[:-1], line[1:]):
-            ab = b - a
-            t = np.clip(((pts - a) @ ab) / max(ab @ ab, 1e-18), 0.0, 1.0)
-            dist = np.minimum(dist, np.hypot(*(pts - (a + t[:, None] * ab)).T))
-        return np.maximum(dist + radius_m - self.half_width, 0.0)
+        for name in (self.names if branch is None else (branch,)):
+            line = self.centreline_m(name)
+            for a, b in zip(line[:-1], line[1:]):
+                ab = b - a
+                t = np.clip(((pts - a) @ ab) / max(ab @ ab, 1e-18), 0.0, 1.0)
+                dist = np.minimum(dist, np.hypot(*(pts - (a + t[:, None] * ab)).T))
+        return dist - self.half_width
+
+    def penetration_m(self, points_m, branch: str | None = None,
+                      radius_m: float | None = None) -> np.ndarray:
+        """Depth (m, >= 0) by which a body of ``radius_m`` (default ``tip_radius``) at each point
+        passes the duct's wall (0 inside); ``branch`` as in :meth:`wall_distance_m`."""
+        radius = self.tip_radius if radius_m is None else radius_m
+        return np.maximum(self.wall_distance_m(points_m, branch) + radius, 0.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -212,7 +296,9 @@ class Protocols(ParamSet):
     square: SquareProtocol = dataclasses.field(default_factory=SquareProtocol)
     circle: CircleProtocol = dataclasses.field(default_factory=CircleProtocol)
     phantom: PhantomProtocol = dataclasses.field(
-        default_factory=lambda: PhantomProtocol(branches=(Polyline("A", (0.0, 0.01), (0.025, 0.06)),)))
+        default_factory=lambda: PhantomProtocol(
+            trunk=Polyline("", (0.0, 0.0), (0.0, 0.02)),
+            branches=(Polyline("A", (0.0, 0.01), (0.02, 0.045)),)))
     stop: StopRules = dataclasses.field(default_factory=StopRules)
 
 

@@ -93,8 +93,15 @@ class ExperimentResult:
         pen = self.summary.get("penetrations")
         if pen:
             for b, p in pen.items():
-                lines.append(f"branch {b}: reached {p['reached']}, {p['count']} wall "
-                             f"penetrations (max {_f(p['max_depth_mm'])} mm), {_f(p['time_s'], 1)} s")
+                head = (f"{b}: reached {', '.join(p['reached']) or 'none'}" if b == "total" else
+                        f"{b}: " + (f"reached {p['reached']} (final truth error "
+                                    f"{_f(p['final_truth_error_mm'])} mm), " if "reached" in p
+                                    else ""))
+                lines.append(f"{head}{', ' if b == 'total' else ''}{p['count']} wall penetrations "
+                             f"(max {_f(p['max_depth_mm'])} mm, {p['cycles_outside']} cycles "
+                             f"outside), {p['cycles']} cycles, {_f(p['time_s'], 1)} s"
+                             + (f"; fewest cycles at full insertion {p['bound_cycles']} "
+                                f"({_f(p['bound_s'], 0)} s)" if "bound_cycles" in p else ""))
         lines.append("per target: " + ", ".join(
             f"{i}:{'ok' if t['converged'] else 'NO'}/{t['cycles']}/{_f(t['truth_error_mm'], 2)}"
             for i, t in enumerate(m["targets"])) + "  (index:converged/cycles/truth mm)")
@@ -129,36 +136,62 @@ def _reference(config: ExperimentConfig, protocols) -> tuple[Reference, float]:
             pts = ref.points[:, :2] * 1e3
             diagonal = float(np.hypot(*(pts.max(0) - pts.min(0))))
     if config.max_targets is not None:
-        n = int(config.max_targets)
-        ref = dataclasses.replace(ref, points=ref.points[:n],
-                                  groups=None if ref.groups is None else ref.groups[:n])
+        ref = ref.subset(int(config.max_targets))
     return ref, diagonal
 
 
-def phantom_penetrations(cycles: pd.DataFrame, phantom, groups):
-    """Per branch: wall penetrations of the catheter tip path (truth, else vision), time, reached."""
-    steps = cycles[~cycles["mode"].isin(["stopped"])]
-    out = {}
+def phantom_penetrations(cycles: pd.DataFrame, phantom, groups, limits=None) -> dict:
+    """Per leg of the phantom's reference (a branch, or the way back from one) and in total.
+
+    The catheter tip's path (truth, else vision) against the duct's walls (the union of every
+    branch's lumen, the tip's body of radius ``phantom.tip_radius``): ``count`` (entries past a
+    wall), ``max_depth_mm``, ``cycles_outside``; ``cycles`` and ``time_s`` (rig clock, the leg's
+    first observation to its last); for a branch ``reached`` (its last point converged) and the
+    final errors. ``total`` adds, with the rig's ``limits``, ``bound_cycles``/``bound_s``: the
+    fewest duty cycles the reference's arc-length changes need at the full insertion per cycle.
+    """
+    from ..control import cc_config
     labels = np.asarray(groups)
-    for branch in phantom.names:
-        part = steps[labels[steps["target"].to_numpy(int)] == branch]
-        cols = ("truth_catheter_x_mm", "truth_catheter_y_mm")
-        if not part[cols[0]].notna().any():
-            cols = ("obs_catheter_x_mm", "obs_catheter_y_mm")
+    steps = cycles[~cycles["mode"].isin(["stopped"])]
+    steps = steps[steps["target"].notna()]
+    step_labels = labels[steps["target"].to_numpy(int)]
+    cols = ("truth_catheter_x_mm", "truth_catheter_y_mm")
+    if not steps[cols[0]].notna().any():
+        cols = ("obs_catheter_x_mm", "obs_catheter_y_mm")
+    ends = phantom.ends()
+
+    def walls(part):
         pts = part[list(cols)].to_numpy(float)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
-        depth = phantom.penetration_m(pts * 1e-3, branch) * 1e3 if len(pts) else np.array([])
+        depth = phantom.penetration_m(pts * 1e-3) * 1e3 if len(pts) else np.array([])
         inside = depth > 0
         count = int(np.sum(inside[1:] & ~inside[:-1]) + (inside[0] if len(inside) else 0))
-        # reached: the branch's last reference point converged
-        last_index = int(np.flatnonzero(labels == branch).max())
-        last = part[(part["mode"] == "end") & (part["target"] == last_index)]
-        reached = bool(len(last) and last["stop_reason"].iloc[-1] == "converged")
         t = part["t_obs_s"].to_numpy(float)
-        out[branch] = {"reached": reached, "count": count,
-                       "max_depth_mm": float(depth.max()) if len(depth) else 0.0,
-                       "cycles_outside": int(inside.sum()),
-                       "time_s": float(t[-1] - t[0]) if len(t) else 0.0}
+        return {"count": count, "max_depth_mm": float(depth.max()) if len(depth) else 0.0,
+                "cycles_outside": int(inside.sum()), "cycles": int((part["mode"] != "end").sum()),
+                "time_s": float(t[-1] - t[0]) if len(t) else 0.0}
+
+    out = {}
+    for label in dict.fromkeys(labels.tolist()):
+        part = steps[step_labels == label]
+        entry = walls(part)
+        if label in ends:
+            last = part[(part["mode"] == "end") & (part["target"] == ends[label])]
+            entry["reached"] = bool(len(last) and last["stop_reason"].iloc[-1] == "converged")
+            entry["final_error_mm"] = float(last["error_mm"].iloc[-1]) if len(last) else None
+            entry["final_truth_error_mm"] = (float(last["truth_error_mm"].iloc[-1])
+                                             if len(last) else None)
+        out[label] = entry
+    total = walls(steps)
+    total["reached"] = [b for b in phantom.names if out.get(b, {}).get("reached")]
+    if limits is not None and len(labels):
+        pts = phantom.points_m()[:len(labels)]
+        arcs = np.array([cc_config(float(x), float(y))[0] for x, y in pts])
+        travel = float(arcs[0] + np.sum(np.abs(np.diff(arcs))))
+        bound = int(math.ceil(travel / limits.insert_per_cycle_m))
+        total.update(arc_travel_mm=travel * 1e3, bound_cycles=bound,
+                     bound_s=bound * limits.cycle_duration_s)
+    out["total"] = total
     return out
 
 
@@ -221,13 +254,15 @@ def _run(config, protocols, reference, diagonal, controller, out, paths) -> Expe
         paths["config"].write_text(yaml.safe_dump(record, sort_keys=False))
         result = run(rig, controller, reference, log=paths["cycles"], rules=protocols.stop,
                      progress=Progress(len(reference), enabled=config.progress))
+        limits = rig.limits
     cycles = pd.read_csv(paths["cycles"])
     metrics = compute_metrics(result, cycles, experiment=config.experiment, rig=str(config.rig),
                               diagonal_mm=diagonal)
     summary = {"stop_reasons": [o.reason for o in result.outcomes], "chatter": chatter_stats(cycles),
                "paper": PAPER.get(config.experiment, {}), "diagonal_mm": diagonal}
     if config.experiment == "phantom":
-        summary["penetrations"] = phantom_penetrations(cycles, protocols.phantom, reference.groups)
+        summary["penetrations"] = phantom_penetrations(cycles, protocols.phantom, reference.groups,
+                                                       limits)
     paths["metrics"].write_text(json.dumps(metrics, indent=2) + "\n")
     paths["summary"].write_text(json.dumps(summary, indent=2) + "\n")
     figures = _figures(config, metrics, summary, cycles, reference, protocols)

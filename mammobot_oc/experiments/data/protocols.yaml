@@ -22,20 +22,28 @@ circle:                    # trajectory (IV-C): 30 mm diameter
   points: 20
   diagonal: 30 mm          # the paper's ratios normalise by the diameter
 
-phantom:                   # a 2-D duct-like channel in the spirit of Fig. 9 (no contact forces)
-  half_width: 4 mm         # lumen radius; the walls are the centreline offset by it
-  spacing: 5 mm            # reference points along each branch's centreline
+phantom:                   # a 2-D duct in the spirit of Fig. 9 (a scaled mammary duct; no contact forces)
+  # A Y from above: a straight trunk from the channel's exit to a bifurcation, branch A curving off
+  # toward the tendon side, branch B nearly straight on. Doubled-duct scale: an 8 mm lumen for the
+  # 5 mm sheath. Every point lies in the default rig's reach (tests/test_experiments.py checks the
+  # identified M2's tendon travel for each against the rig's range).
+  half_width: 4 mm         # lumen radius; the walls bound the union of the trunk's and branches' tubes
+  tip_radius: 0.6 mm       # the catheter's radius: a penetration is the tip's body past a wall
+  spacing: 5 mm            # reference points along each branch (dense: they steer into the branch)
+  trunk_spacing: 20 mm     # along the straight trunk only its end (the robot grows it in insert mode)
   skip: 8 mm               # no reference points this close to the base (the channel's exit)
+  pass_tolerance: 1.5 mm   # a waypoint is passed within this; a branch's last point converges
+  between: retract         # back along A to the bifurcation, then into B (not home and regrow)
   trunk:
     x: {value: [0, 0], unit: mm}
-    y: {value: [0, 25], unit: mm}
+    y: {value: [0, 20], unit: mm}
   branches:
-    - name: A              # bends toward the tendon side
-      x: {value: [0, 1.5, 5.0, 10.0, 15.0], unit: mm}
-      y: {value: [25, 38, 50, 58, 64], unit: mm}
+    - name: A              # curves off toward the tendon side (about 40 deg at its end)
+      x: {value: [0, 0.8, 2.6, 5.4, 8.9, 12.8], unit: mm}
+      y: {value: [20, 25, 30, 34.6, 38.6, 42.0], unit: mm}
     - name: B              # nearly straight on
-      x: {value: [0, 0.5, 1.5, 3.0], unit: mm}
-      y: {value: [25, 42, 58, 72], unit: mm}
+      x: {value: [0, 0.3, 1.1, 2.4], unit: mm}
+      y: {value: [20, 30, 40, 50], unit: mm}
 
 stop:                      # when one target step ends (mammobot_oc.control.StopRules)
   tolerance: 0.5 mm        # converged: planar tip error (vision frame) below this ...
