@@ -38,6 +38,10 @@ def register(sub) -> None:
                    help="controller settings (default: the shipped controllers/switching.yaml)")
     p.add_argument("--protocols", metavar="FILE.yaml",
                    help="protocol placement and stop rules (default: the shipped one)")
+    p.add_argument("--perturbations", metavar="FILE.yaml",
+                   help="perturbation profiles of the simulated rig: growth stalls, sheath set-back, "
+                        "friction/creep/backlash spread, vision noise and marker dropouts (all off "
+                        "by default; 'shipped' is controllers/perturbations.yaml); drawn from --seed")
     p.add_argument("--seed", type=_seed, default=0, metavar="N")
     p.add_argument("--twin-sample", type=_twin_sample, metavar="N",
                    help="draw the twin's uncertain parameters (sample_twin_params(N)) around "
@@ -125,7 +129,8 @@ def _run(args) -> int:
                                   controller_config=args.controller_config,
                                   protocols=args.protocols, seed=args.seed,
                                   progress=not args.no_progress, max_targets=args.max_targets,
-                                  twin_sample=args.twin_sample)
+                                  twin_sample=args.twin_sample,
+                                  perturbations=args.perturbations)
         result = run_experiment(config)
         results[name] = result
         print(result.table())

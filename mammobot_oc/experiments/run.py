@@ -50,6 +50,7 @@ class ExperimentConfig:
     progress: bool = True
     max_targets: int | None = None      # run only the first N points (quick looks, tests)
     twin_sample: int | None = None      # twin parameters drawn by sample_twin_params(N, base)
+    perturbations: str | None = None    # perturbation profiles (YAML, rig.load_perturbations)
 
     def __post_init__(self):
         if self.experiment not in EXPERIMENTS:
@@ -217,6 +218,8 @@ def run_experiment(config: ExperimentConfig) -> ExperimentResult:
     """Run one experiment and write its folder; see the module docstring."""
     protocols = load_protocols(config.protocols)
     reference, diagonal = _reference(config, protocols)
+    # read before the controller is built (it may fit a model): a bad file fails at once
+    perturbations = _perturbations(config.perturbations) if config.perturbations else None
     controller = make_controller(config.controller, config=config.controller_config,
                                  model_file=config.model, model_name=config.model_name)
     out = Path(config.out)
@@ -231,18 +234,21 @@ def run_experiment(config: ExperimentConfig) -> ExperimentResult:
     package_logger = logging.getLogger("mammobot_oc")
     package_logger.addHandler(handler)
     try:
-        return _run(config, protocols, reference, diagonal, controller, out, paths)
+        return _run(config, protocols, reference, diagonal, controller, out, paths, perturbations)
     finally:
         package_logger.removeHandler(handler)
         handler.close()
 
 
-def _run(config, protocols, reference, diagonal, controller, out, paths) -> ExperimentResult:
+def _run(config, protocols, reference, diagonal, controller, out, paths,
+         perturbations=None) -> ExperimentResult:
     from ..rig import load_rig
     rig_kwargs = {"seed": config.seed}
     twin = _twin_params(config)
     if twin is not None:
         rig_kwargs["twin_params"] = twin
+    if perturbations is not None:
+        rig_kwargs["perturbations"] = perturbations
     with load_rig(config.rig, **rig_kwargs) as rig:
         record = {"experiment": dataclasses.asdict(config),
                   "controller": controller.describe() if hasattr(controller, "describe") else
@@ -251,6 +257,8 @@ def _run(config, protocols, reference, diagonal, controller, out, paths) -> Expe
                   "protocols": protocols.to_dict(),
                   "protocols_file": str(config.protocols or "shipped"),
                   "reference_mm": (reference.points[:, :2] * 1e3).round(4).tolist()}
+        if perturbations is not None:
+            record["perturbations"] = _perturbation_record(rig)
         paths["config"].write_text(yaml.safe_dump(record, sort_keys=False))
         result = run(rig, controller, reference, log=paths["cycles"], rules=protocols.stop,
                      progress=Progress(len(reference), enabled=config.progress))
@@ -271,6 +279,26 @@ def _run(config, protocols, reference, diagonal, controller, out, paths) -> Expe
         fig.savefig(path, dpi=110)
         paths[name] = path
     return ExperimentResult(config, metrics, summary, paths)
+
+
+def _perturbations(source):
+    """The perturbation profiles of ``source`` (a file or ``shipped``); bad input: ExperimentError."""
+    from ..rig import RigError, load_perturbations
+    try:
+        return load_perturbations(source)
+    except RigError as exc:
+        raise ExperimentError(f"--perturbations: {exc}") from None
+
+
+def _perturbation_record(rig) -> dict:
+    """What config.yaml keeps of the perturbations: the settings and the twin's drawn spread."""
+    record = {"settings": rig.perturbations.to_dict()}
+    twin = getattr(rig.executor, "twin", None)          # the sim executor's twin (open rig)
+    if twin is not None and rig.perturbations.spread.active:
+        names = ("tendon.mu", "axial.tail_mu", "axial.roller_grip", "tendon.backlash")
+        record["drawn"] = {name: {"base": float(twin.base_params.value(name)),
+                                  "drawn": float(twin.params.value(name))} for name in names}
+    return record
 
 
 def _figures(config, metrics, summary, cycles, reference, protocols) -> dict:

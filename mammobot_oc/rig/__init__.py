@@ -5,6 +5,8 @@
     hardware/rigs/sim.yaml ──load_rig──► Rig ─┬─ executor: SimExecutor (twin) | DynamixelExecutor
                                               │            (emulator on a pty + twin, or the real bus)
                                               ├─ observer: TruthObserver (twin tips + seeded noise)
+                                              │            | VisionObserver, optionally wrapped in
+                                              │            PerturbedObserver (perturbations=)
                                               ├─ clock:    simulated (sim) | monotonic
                                               └─ truth():  GroundTruth (simulated rigs) | None
 
@@ -25,12 +27,16 @@ from .assembly import RIGS_FOLDER, Rig, load_rig, rig_names
 from .clock import Clock, MonotonicClock, SimulatedClock
 from .errors import RigError
 from .observers import Observer, TruthNoise, TruthObserver
+from .perturbations import (PERTURBATIONS_FILE, ObserverPerturbations, Perturbations,
+                            PerturbedObserver, load_perturbations)
 from .spec import ExecutorSpec, ObserverSpec, RigSpec, load_rig_spec
 from .truth import GroundTruth, ground_truth_of
 
 __all__ = ["Rig", "load_rig", "rig_names", "RIGS_FOLDER", "Clock", "MonotonicClock", "SimulatedClock",
            "RigError", "Observer", "TruthNoise", "TruthObserver", "ExecutorSpec", "ObserverSpec",
-           "RigSpec", "load_rig_spec", "GroundTruth", "ground_truth_of", "SimExecutor"]
+           "RigSpec", "load_rig_spec", "GroundTruth", "ground_truth_of", "SimExecutor",
+           "Perturbations", "ObserverPerturbations", "PerturbedObserver", "load_perturbations",
+           "PERTURBATIONS_FILE"]
 
 
 def __getattr__(name):

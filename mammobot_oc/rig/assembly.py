@@ -30,6 +30,7 @@ from ..params import ParamError
 from .clock import Clock, MonotonicClock, SimulatedClock
 from .errors import RigError
 from .observers import Observer, TruthNoise, TruthObserver
+from .perturbations import Perturbations, PerturbedObserver, load_perturbations
 from .spec import RigSpec, load_rig_spec
 from .truth import GroundTruth, ground_truth_of
 
@@ -73,11 +74,15 @@ class Rig:
         The loaded rig specification.
     limits : ActuatorLimits
         The executor's envelope (known before opening).
+    perturbations : Perturbations
+        The perturbation profiles the rig runs with (all off by default).
     """
 
     def __init__(self, spec: RigSpec, hardware: RigConfig, *, executor=None, executor_factory=None,
-                 observer_factory, clock: Clock, twin_state=None, resources=()):
+                 observer_factory, clock: Clock, twin_state=None, resources=(),
+                 perturbations: Perturbations | None = None):
         self.spec = spec
+        self.perturbations = perturbations if perturbations is not None else Perturbations()
         self.hardware = hardware
         self.clock = clock
         self._executor = executor
@@ -213,8 +218,18 @@ def _truth_observer(spec: RigSpec):
     return make
 
 
+def _perturbed_observer(make, perturbations: Perturbations, seed: int):
+    """``make`` (an observer factory) wrapped in the observer-side perturbations."""
+    def make_perturbed(rig: Rig):
+        def tangent():
+            truth = rig.truth()
+            return None if truth is None else truth.catheter_tangent
+        return PerturbedObserver(make(rig), perturbations.observer, seed=seed, tangent=tangent)
+    return make_perturbed
+
+
 def load_rig(path_or_name: str | Path = "sim", *, seed: int | None = None, twin_params=None,
-             hardware: RigConfig | None = None) -> Rig:
+             hardware: RigConfig | None = None, perturbations: Perturbations | None = None) -> Rig:
     """The rig of a rig file or of a shipped rig's name (``"sim"``, ``"emulator"``, ...).
 
     Parameters
@@ -227,6 +242,11 @@ def load_rig(path_or_name: str | Path = "sim", *, seed: int | None = None, twin_
         Overrides the file's twin parameter file (simulated rigs).
     hardware : RigConfig, optional
         Overrides the file's hardware configuration (limits, duty cycle, speeds).
+    perturbations : Perturbations, optional
+        Perturbation profiles (:mod:`~.perturbations`; a YAML file or a mapping is read with
+        :func:`~.perturbations.load_perturbations`): the twin-side ones act in the simulated
+        rigs' twin, the observer-side ones wrap the observer. ``None``: none (the default).
+        Drawn from the rig's seed. A real rig refuses twin-side profiles (it has no twin).
 
     Nothing is opened: ``with load_rig(...) as rig`` opens it (and starts the emulator).
     """
@@ -241,6 +261,10 @@ def load_rig(path_or_name: str | Path = "sim", *, seed: int | None = None, twin_
         except ParamError as exc:
             raise RigError(f"{spec.path}: executor.hardware: {exc}") from None
     backend = spec.executor.backend
+    perturbations = load_perturbations(perturbations)
+    if backend == "dynamixel" and perturbations.twin.active:
+        raise RigError(f"{spec.path}: a real rig (executor backend dynamixel) has no twin to perturb; "
+                       f"only the observer perturbations apply ({perturbations.summary()})")
     if twin_params is None and spec.twin_file is not None and backend != "dynamixel":
         from ..twin import load_twin_params
         try:
@@ -254,18 +278,23 @@ def load_rig(path_or_name: str | Path = "sim", *, seed: int | None = None, twin_
 
         def observer_factory(rig):
             return build_vision_observer(spec, rig)
+    if perturbations.observer.active:
+        observer_factory = _perturbed_observer(observer_factory, perturbations, spec.seed)
 
     if backend == "sim":
         from .sim_executor import SimExecutor
-        executor = SimExecutor(hardware, twin_params=twin_params, seed=spec.seed, step=spec.executor.step)
+        executor = SimExecutor(hardware, twin_params=twin_params, seed=spec.seed, step=spec.executor.step,
+                               perturbations=perturbations.twin)
         return Rig(spec, hardware, executor=executor, observer_factory=observer_factory,
-                   clock=SimulatedClock(executor.clock), twin_state=lambda: executor.twin_state)
+                   clock=SimulatedClock(executor.clock), twin_state=lambda: executor.twin_state,
+                   perturbations=perturbations)
     if backend == "emulator":
         from ..hardware.dynamixel_executor import DynamixelExecutor
         from ..hardware.emulator import emulator_config_for
         from .twin_coupling import twin_plant
         emulator = _TwinEmulator(emulator_config_for(
-            hardware, plant=twin_plant(hardware, seed=spec.seed, params=twin_params)))
+            hardware, plant=twin_plant(hardware, seed=spec.seed, params=twin_params,
+                                       perturbations=perturbations.twin)))
         clock = MonotonicClock()
 
         def state():
@@ -273,8 +302,8 @@ def load_rig(path_or_name: str | Path = "sim", *, seed: int | None = None, twin_
         return Rig(spec, hardware, executor_factory=lambda: DynamixelExecutor(
                        hardware, port=emulator.port, clock=clock.now),
                    observer_factory=observer_factory, clock=clock, twin_state=state,
-                   resources=[emulator])
+                   resources=[emulator], perturbations=perturbations)
     from ..hardware.dynamixel_executor import DynamixelExecutor
     clock = MonotonicClock()
     return Rig(spec, hardware, executor=DynamixelExecutor(hardware, clock=clock.now),
-               observer_factory=observer_factory, clock=clock)
+               observer_factory=observer_factory, clock=clock, perturbations=perturbations)

@@ -8,6 +8,8 @@ torque off freezes the axes where they are. The simulated clock stands still bet
 so no watchdog runs here. The twin's drive ratios are replaced by the rig configuration's, so a
 command means the same travel on both executors. :meth:`SimExecutor.home` runs the homing
 phases on the twin and then resets it (friction and backlash memories cleared), the clock going on.
+The twin-side perturbations (growth stalls, sheath set-back, parameter spread) act inside the twin,
+so the reports and the truth are what the perturbed twin did.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from ..hardware.duty_cycle import axis_speed
 from ..hardware.errors import HardwareError
 from ..hardware.executor import ActuatorReport, AxisAngles
 from ..params import P_ATM_PA
-from ..twin import Twin, TwinParams, TwinState, load_twin_params
+from ..twin import Twin, TwinParams, TwinPerturbations, TwinState, load_twin_params
 
 __all__ = ["SimExecutor"]
 
@@ -31,12 +33,14 @@ class SimExecutor(CycleExecutor):
     uses_watchdog = False
 
     def __init__(self, config: RigConfig, *, twin_params: TwinParams | None = None, seed: int = 0,
-                 step: float = 0.05):
+                 step: float = 0.05, perturbations: TwinPerturbations | None = None):
         if not step > 0:
             raise ValueError(f"SimExecutor step must be positive, got {step!r}")
         super().__init__(config, clock=lambda: self._t)
         self.twin_params = twin_params
         self.seed = seed
+        #: the twin-side perturbation profiles (``None``: none); the twin draws them from ``seed``
+        self.perturbations = perturbations
         self.step = step
         self.twin: Twin | None = None
         #: the twin's latest state (ground truth); ``None`` until opened
@@ -50,7 +54,8 @@ class SimExecutor(CycleExecutor):
     # ------------------------------------------------------------------ primitives
     def _open_backend(self) -> AxisAngles:
         params = self.twin_params or load_twin_params()
-        self.twin = Twin(params.replace(drive=self.config.drive), seed=self.seed)
+        self.twin = Twin(params.replace(drive=self.config.drive), seed=self.seed,
+                         perturbations=self.perturbations)
         self.twin_state = self.twin.reset()
         self._angles = self._target = AxisAngles()
         self._pressure_abs = P_ATM_PA

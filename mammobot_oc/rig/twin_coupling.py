@@ -34,6 +34,8 @@ class TwinCoupling:
     step_s: float = 0.05
     #: the twin's parameters (a ``TwinParams``; ``None``: the shipped defaults). Picklable.
     params: object | None = None
+    #: the twin-side perturbations (a ``TwinPerturbations``; ``None``: none). Picklable.
+    perturbations: object | None = None
 
     def __post_init__(self):
         if not self.step_s > 0:
@@ -51,7 +53,8 @@ class CoupledTwin:
         from ..twin import Twin, load_twin_params
         self.coupling = coupling
         params = coupling.params if coupling.params is not None else load_twin_params()
-        self.twin = Twin(params.replace(drive=coupling.drive), seed=coupling.seed)
+        self.twin = Twin(params.replace(drive=coupling.drive), seed=coupling.seed,
+                         perturbations=coupling.perturbations)
         self.state = self.twin.reset()
         self._t = None
 
@@ -77,10 +80,12 @@ class CoupledTwin:
         self._t = now
 
 
-def twin_plant(rig: RigConfig, *, seed: int = 0, params=None, step_s: float = 0.05) -> PlantSpec:
+def twin_plant(rig: RigConfig, *, seed: int = 0, params=None, step_s: float = 0.05,
+               perturbations=None) -> PlantSpec:
     """The emulator plant that moves the twin from the servos of ``rig`` (its enabled axes, IDs,
-    directions, zero offsets and drive ratios); ``params`` a ``TwinParams`` (``None``: defaults)."""
+    directions, zero offsets and drive ratios); ``params`` a ``TwinParams`` (``None``: defaults),
+    ``perturbations`` a ``TwinPerturbations`` (``None``: none)."""
     axes = rig.enabled_axes()
     coupling = TwinCoupling(axes=tuple((a, rig.axis(a)) for a in axes), drive=rig.drive, seed=seed,
-                            step_s=step_s, params=params)
+                            step_s=step_s, params=params, perturbations=perturbations)
     return PlantSpec("mammobot_oc.rig.twin_coupling:CoupledTwin", coupling, step_s=step_s)

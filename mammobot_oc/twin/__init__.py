@@ -15,12 +15,15 @@ pressure stiffening, the sheath overhang, weight, base misalignment, growth and 
 
 Layers: ``params`` (TwinParams, YAML, sampler) -> ``rod`` (CasADi planar statics; cross-checked by
 ``reference`` (scipy solve_ivp + root) and ``energy`` (minimum potential energy)) -> ``sheath``,
-``axial``, ``kinematics`` -> ``plant`` (the stepping API, :class:`Twin`).
+``axial``, ``kinematics`` -> ``plant`` (the stepping API, :class:`Twin`); ``perturbations`` (growth
+stalls, sheath set-back, parameter spread, all off by default) act inside :meth:`Twin.step`.
 """
 
 from .params import (PARAM_RANGES, TWIN_PARAMS_FILE, AxialParams, CatheterParams, MountParams,
                      NumericsParams, SheathParams, TendonParams, TwinParams, load_twin_params,
                      sample_twin_params)
+from .perturbations import (GrowthStall, ParameterSpread, SheathSetback, TwinPerturbations,
+                            spread_params)
 from .plant import MIN_ROD_LENGTH, RodSolution, Twin, TwinSolverError, rod_functions
 from .state import ActuatorPositions, TwinState
 
@@ -30,4 +33,5 @@ TWIN_VERSION = "1.1"
 __all__ = ["Twin", "TwinState", "ActuatorPositions", "TwinParams", "CatheterParams",
            "TendonParams", "SheathParams", "AxialParams", "MountParams", "NumericsParams",
            "load_twin_params", "sample_twin_params", "PARAM_RANGES", "TWIN_PARAMS_FILE",
-           "TwinSolverError", "RodSolution", "rod_functions", "MIN_ROD_LENGTH", "TWIN_VERSION"]
+           "TwinSolverError", "RodSolution", "rod_functions", "MIN_ROD_LENGTH", "TWIN_VERSION",
+           "TwinPerturbations", "GrowthStall", "SheathSetback", "ParameterSpread", "spread_params"]

@@ -13,7 +13,9 @@ All values in SI units (rad, m, N, Pa, s), robot frame (origin at the base, ``y`
    (:mod:`~mammobot_oc.twin.sheath`), and the bending plane's roll and the base's tilt.
 
 Deterministic: the only randomness is the optional step-to-step spread of the growth rate, drawn
-from ``numpy.random.default_rng(seed)``.
+from ``numpy.random.default_rng(seed)``, and the optional perturbation profiles
+(:mod:`~mammobot_oc.twin.perturbations`: growth stalls, sheath set-back, parameter spread; all off
+by default), each drawn from its own stream of the same seed.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from .axial import creep_travel, grow_sheath, insertion_drag, slip_insertion, ta
 from .ccfit import fit_cc_curvature
 from .kinematics import base_rotation, play
 from .params import TwinParams, load_twin_params
+from .perturbations import TwinPerturbations, perturbation_rng, spread_params
 from .rod import ROD_INPUTS, build_planar_rod
 from .sheath import collapse_moment, overhang_shape
 from .state import ActuatorPositions, TwinState
@@ -85,16 +88,31 @@ class Twin:
     params : TwinParams, optional
         Defaults: :func:`load_twin_params` (the shipped YAML).
     seed : int
-        Seed of the only random effect (growth-rate spread, ``axial.growth_rate_cv``).
+        Seed of the random effects (growth-rate spread, ``axial.growth_rate_cv``, and the
+        perturbations).
+    perturbations : TwinPerturbations, optional
+        Growth stalls, sheath set-back and the per-run parameter spread (all off by default).
+        The spread is drawn here, once: :attr:`params` holds the drawn set (:attr:`base_params`
+        the set given). The stall and set-back events are drawn as the twin steps, from streams
+        that go on across :meth:`reset` (a homed rig does not replay the same stalls).
     """
 
-    def __init__(self, params: TwinParams | None = None, seed: int = 0):
+    def __init__(self, params: TwinParams | None = None, seed: int = 0, *,
+                 perturbations: TwinPerturbations | None = None):
         if params is not None and not isinstance(params, TwinParams):
             raise TypeError(f"params must be TwinParams, got {type(params).__name__}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise TypeError(f"seed must be an integer, got {seed!r}")
-        self.params = load_twin_params() if params is None else params
+        if perturbations is not None and not isinstance(perturbations, TwinPerturbations):
+            raise TypeError(f"perturbations must be TwinPerturbations, got "
+                            f"{type(perturbations).__name__}")
         self.seed = int(seed)
+        self.perturbations = perturbations if perturbations is not None else TwinPerturbations()
+        #: the parameters given; :attr:`params` are these with the perturbations' spread drawn
+        self.base_params = load_twin_params() if params is None else params
+        self.params = spread_params(self.base_params, self.perturbations.spread, self.seed)
+        self._stall_rng = perturbation_rng(self.seed, "stall")
+        self._setback_rng = perturbation_rng(self.seed, "setback")
         self._state: TwinState | None = None
 
     # ------------------------------------------------------------------ public API
@@ -120,6 +138,11 @@ class Twin:
         self._memory_dist = np.array([0.0])   # friction memory: distance from the tip (m) ...
         self._memory_T = np.array([0.0])      # ... and tension there (N)
         self._roll = 0.0
+        self._last_pressure = 0.0        # gauge pressure of the last step (edges of the duty cycle)
+        self._feed_lost = 0.0            # channel feed slipped during growth stalls (m)
+        self._stall_until = -math.inf    # end of the present growth stall (twin time, s)
+        self._setback_left = 0.0         # set-back still to come in this low phase (m)
+        self._setback_rate = 0.0         # its speed (m/s)
         self._state = self._assemble(pressure=0.0, stalled=False)
         return self._state
 
@@ -133,7 +156,7 @@ class Twin:
         if not math.isfinite(dt) or dt <= 0.0:
             raise ValueError(f"dt must be a positive duration in s, got {dt!r}")
         prm, drive = self.params, self.params.drive
-        insert_before = self._insert_out
+        insert_before, channel_before = self._insert_out, self._channel_out
         self._insert_out = play(self._insert_out, actuators.insert * drive.insert_per_rad,
                                 prm.axial.insert_backlash)
         self._tendon_out = play(self._tendon_out, actuators.tendon * drive.tendon_per_rad,
@@ -146,9 +169,23 @@ class Twin:
         if ax.growth_rate_cv > 0.0:
             sigma = math.sqrt(math.log1p(ax.growth_rate_cv ** 2))
             factor = math.exp(self._rng.normal(0.0, sigma) - sigma ** 2 / 2.0)   # mean 1
+        growth_stall = self._growth_stall(pressure, ax.p_threshold)
+        if growth_stall:
+            # the stalled tip does not evert, and the channel's rollers slip on the material
+            residual = self.perturbations.stall.residual
+            factor *= residual
+            fed = self._channel_out - channel_before
+            if fed > 0.0:
+                self._feed_lost += (1.0 - residual) * fed
         self._sheath_length, stalled = grow_sheath(
-            self._sheath_length, self._channel_out, pressure, dt, p_threshold=ax.p_threshold,
-            growth_rate=ax.growth_rate, feed_ratio=ax.feed_ratio, rate_factor=factor)
+            self._sheath_length, self._channel_out - self._feed_lost, pressure, dt,
+            p_threshold=ax.p_threshold, growth_rate=ax.growth_rate, feed_ratio=ax.feed_ratio,
+            rate_factor=factor)
+        if self._feed_lost:
+            # retracting the channel past the slipped material leaves nothing slipped
+            self._feed_lost = min(self._feed_lost, max(self._channel_out, 0.0))
+        self._sheath_setback(pressure, ax.p_threshold, dt)
+        self._last_pressure = pressure
         contact = min(self._sheath_length, max(self._catheter_length, 0.0))
         drag = insertion_drag(pressure, contact, prm.catheter.r_c, ax.tail_mu, self._tip_angle)
         # the active channel stops the catheter at the base: retracting further only slips the
@@ -158,7 +195,7 @@ class Twin:
         self._catheter_length = max(slip_insertion(self._catheter_length, self._insert_passed, drag,
                                                    ax.insertion_compliance), 0.0)
         self._t += dt
-        self._state = self._assemble(pressure=pressure, stalled=stalled)
+        self._state = self._assemble(pressure=pressure, stalled=stalled, growth_stall=growth_stall)
         return self._state
 
     def pose(self, length: float, tendon_displacement: float, pressure: float, *,
@@ -188,10 +225,43 @@ class Twin:
         self._channel_out = self._sheath_length / self.params.axial.feed_ratio
         self._tendon_out = float(tendon_displacement)
         self._roll = float(roll)
+        self._feed_lost = self._setback_left = 0.0      # the posed sheath is all everted feed
+        self._last_pressure = pressure
         self._state = self._assemble(pressure=pressure, stalled=False)
         return self._state
 
     # ------------------------------------------------------------------ internals
+    def _growth_stall(self, pressure: float, p_threshold: float) -> bool:
+        """Whether growth is stalled over this step (a perturbation; starts at a growth phase's onset).
+
+        Every onset (the pressure rising above the threshold) draws the same two numbers whether
+        a stall starts or not, so one seed gives one sequence of stalls.
+        """
+        stall = self.perturbations.stall
+        if not stall.active:
+            return False
+        if pressure > p_threshold >= self._last_pressure:
+            start, duration = self._stall_rng.random(), self._stall_rng.uniform(*stall.duration)
+            if start < stall.probability and self._t >= self._stall_until:
+                self._stall_until = self._t + duration
+        return self._t < self._stall_until
+
+    def _sheath_setback(self, pressure: float, p_threshold: float, dt: float) -> None:
+        """The tip inverting back after the pressure drops (a perturbation of the low phase)."""
+        setback = self.perturbations.setback
+        if not setback.active:
+            return
+        if pressure > p_threshold:
+            self._setback_left = 0.0                     # growth pressure again: no more set-back
+            return
+        if self._last_pressure > p_threshold:           # the drop of this zig-zag
+            self._setback_left = setback.mean + setback.spread * self._setback_rng.uniform(-1.0, 1.0)
+            self._setback_rate = self._setback_left / setback.duration
+        if self._setback_left > 0.0:
+            step = min(self._setback_left, self._setback_rate * dt)
+            self._setback_left -= step
+            self._sheath_length = max(self._sheath_length - step, 0.0)
+
     def rod_vector(self, L, l_sheath, overhang, delta, pressure, g_local) -> np.ndarray:
         """The rod's input vector (ordered as ``ROD_INPUTS``) for a configuration (SI).
 
@@ -243,7 +313,7 @@ class Twin:
         raise TwinSolverError(f"rod solve did not converge (residual {res}) at L = {L * 1e3:.3f} mm, "
                               f"delta = {names['delta'] * 1e3:.4f} mm, M_c = {names['M_c']:.3g} N m")
 
-    def _assemble(self, pressure: float, stalled: bool) -> TwinState:
+    def _assemble(self, pressure: float, stalled: bool, growth_stall: bool = False) -> TwinState:
         prm = self.params
         cat, sh, mount = prm.catheter, prm.sheath, prm.mount
         L_c, l_s = self._catheter_length, self._sheath_length
@@ -287,6 +357,7 @@ class Twin:
             tip_angle=float(sol.theta[-1]), curvature_fit=float(kappa), pressure=pressure,
             tail_tension=tail_tension(pressure, sh.r_s), catheter_radius=cat.r_c,
             sheath_radius=sh.r_s, marker_length=cat.marker_length, stalled=bool(stalled),
+            growth_stall=bool(growth_stall),
             slack=bool(sol.tension <= 0.0), collapsed=bool(collapsed), actuators=realised,
             solver_rounds=sol.rounds, catheter_arclength=sol.s.copy())
 

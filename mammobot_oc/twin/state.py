@@ -46,6 +46,7 @@ class TwinState:
     slack: bool                       #: tendon slack (zero tension)
     collapsed: bool                   #: sheath kinked (overhang moment above collapse) or flaccid
     actuators: ActuatorPositions      #: actuator positions realised after backlash
+    growth_stall: bool = False        #: a growth stall (perturbation) holds the tip over this step
     solver_rounds: int = 0            #: Newton rounds used by the rod solve (three iterations each)
     catheter_arclength: np.ndarray | None = None   #: (N,) arc length of each centreline node (m)
 
