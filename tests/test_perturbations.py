@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ import yaml
 from mammobot_oc.cli import main
 from mammobot_oc.control import Reference, make_controller, run
 from mammobot_oc.experiments import ExperimentConfig, ExperimentError, load_protocols, run_experiment
+from mammobot_oc.experiments.growth_trace import fig_growth_trace, growth_trace_stats
 from mammobot_oc.experiments.protocols import PROTOCOLS_FILE
 from mammobot_oc.hardware import Command
 from mammobot_oc.rig import (GroundTruth, ObserverPerturbations, Perturbations, PerturbedObserver,
@@ -292,3 +294,31 @@ def test_off_profiles_give_the_same_cycles_as_no_profiles(tmp_path, switching):
     explicit = _short_run(tmp_path / "off.csv", switching, seed=0, perturbations=load_perturbations(off),
                           cycles=10)
     pd.testing.assert_frame_equal(plain, explicit)
+
+
+def test_twin_command_draws_the_perturbed_growth_trace(tmp_path, capsys):
+    pert = tmp_path / "setback.yaml"
+    pert.write_text("setback: {mean: 2 mm, spread: 0 mm}\n")
+    figure = tmp_path / "trace.png"
+    assert main(["twin", "--cycles", "8", "--every", "8", "--pull-mm", "0", "--perturbations",
+                 str(pert), "--figure", str(figure)]) == 0
+    out = capsys.readouterr().out
+    assert "perturbations: setback" in out and figure.stat().st_size > 0
+    stats = re.search(r"trace: ([\d.]+) mm of sheath per growth cycle, mean set-back ([\d.]+) mm", out)
+    # the first zig-zags are cut short at zero length; later ones set back the full 2 mm
+    assert 1.0 < float(stats[2]) <= 2.0 and float(stats[1]) > 0.0
+
+
+def test_growth_trace_figure_draws_the_stalls():
+    t = np.arange(1, 41) * 0.05
+    trace = pd.DataFrame({"t_s": t, "pressure_kpa_gauge": np.where(t <= 1.0, 34.0, 4.0),
+                          "sheath_length_mm": np.minimum(t, 1.0) * 3.0 - np.clip(t - 1.0, 0, 0.5) * 4,
+                          "catheter_length_mm": np.minimum(t, 1.0), "channel_travel_mm": 1.0,
+                          "growth_stall": t < 0.3})
+    fig = fig_growth_trace({"a": trace})
+    ax = fig.axes[0]
+    assert len(ax.lines) == 2 and len(ax.collections) == 1          # sheath, catheter, stall band
+    stats = growth_trace_stats(trace, 12.0)
+    assert stats["cycles"] == 1
+    np.testing.assert_allclose(stats["mean_setback_mm"], 2.0, atol=1e-12)
+    np.testing.assert_allclose(stats["stalled_s"], 0.25, atol=1e-12)

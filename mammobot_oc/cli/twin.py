@@ -33,6 +33,12 @@ def register(sub) -> None:
                         "limits.insert_per_cycle_m)")
     p.add_argument("--every", type=count(1), default=10, help="print every N cycles (default 10)")
     p.add_argument("--seed", type=count(0), help="overrides the rig file's seed")
+    p.add_argument("--perturbations", metavar="FILE.yaml",
+                   help="perturbation profiles of the twin (growth stalls, sheath set-back, ...; "
+                        "'shipped': controllers/perturbations.yaml)")
+    p.add_argument("--figure", metavar="FILE.png",
+                   help="sim rig: draw the sheath and catheter length over every twin step, and print "
+                        "the growth per cycle, mean set-back and stalled time")
     p.set_defaults(func=run)
 
 
@@ -46,10 +52,19 @@ def _line(label: str, truth, report) -> str:
 
 def run(args) -> int:
     from ..hardware import Command
-    from ..rig import load_rig
+    from ..rig import load_perturbations, load_rig
 
-    with load_rig(args.rig, seed=args.seed) as rig:
+    perturbations = load_perturbations(args.perturbations) if args.perturbations else None
+    with load_rig(args.rig, seed=args.seed, perturbations=perturbations) as rig:
         limits = rig.limits
+        if args.figure:
+            if not hasattr(rig.executor, "trace"):
+                print(f"mammobot-oc: error: --figure needs the sim rig's executor (the {args.rig} rig "
+                      f"has {type(rig.executor).__name__})", file=sys.stderr)
+                return 2
+            rig.executor.trace = []
+        if rig.perturbations.active:
+            print(rig.perturbations.summary())
         insert_m = limits.insert_per_cycle_m if args.insert_mm is None else args.insert_mm * 1e-3
         print(f"rig {args.rig}: {args.cycles} growth cycles of {insert_m * 1e3:.3f} mm net "
               f"(full cycle {limits.insert_per_cycle_m * 1e3:.3f} mm, "
@@ -71,4 +86,22 @@ def run(args) -> int:
         if rig.executor.state == "faulted":
             print(f"mammobot-oc: the executor faulted: {rig.executor.fault_reason}", file=sys.stderr)
             return 1
+        if args.figure:
+            _figure(args.figure, rig, args.perturbations)
     return 0
+
+
+def _figure(path: str, rig, source) -> None:
+    from pathlib import Path
+
+    import pandas as pd
+
+    from ..experiments.growth_trace import fig_growth_trace, growth_trace_stats
+    trace = pd.DataFrame(rig.executor.trace)
+    name = Path(source).stem if source and rig.perturbations.twin.active else "unperturbed"
+    stats = growth_trace_stats(trace, rig.executor.twin.params.axial.p_threshold * 1e-3)
+    print(f"trace: {stats['growth_per_cycle_mm']:.3f} mm of sheath per growth cycle, mean set-back "
+          f"{stats['mean_setback_mm']:.2f} mm per zig-zag, {stats['stalled_s']:.1f} s of "
+          f"{stats['duration_s']:.1f} s stalled")
+    fig_growth_trace({name: trace}).savefig(path, dpi=110)
+    print(f"wrote {path}")

@@ -24,7 +24,11 @@ from ..hardware.executor import ActuatorReport, AxisAngles
 from ..params import P_ATM_PA
 from ..twin import Twin, TwinParams, TwinPerturbations, TwinState, load_twin_params
 
-__all__ = ["SimExecutor"]
+__all__ = ["SimExecutor", "TRACE_FIELDS"]
+
+#: Columns of a :attr:`SimExecutor.trace` row (one per twin step; rig clock, mm at this edge).
+TRACE_FIELDS = ("t_s", "pressure_kpa_gauge", "sheath_length_mm", "catheter_length_mm",
+                "channel_travel_mm", "growth_stall")
 
 
 class SimExecutor(CycleExecutor):
@@ -45,6 +49,9 @@ class SimExecutor(CycleExecutor):
         self.twin: Twin | None = None
         #: the twin's latest state (ground truth); ``None`` until opened
         self.twin_state: TwinState | None = None
+        #: set to a list to record every twin step inside the phases (:data:`TRACE_FIELDS`);
+        #: ``None`` (default): nothing recorded
+        self.trace: list | None = None
         self._t = 0.0
         self._angles = AxisAngles()
         self._target = AxisAngles()
@@ -109,3 +116,10 @@ class SimExecutor(CycleExecutor):
             self._angles = AxisAngles(**moved)
         self.twin_state = self.twin.step(self._angles, pressure=self._pressure_abs - P_ATM_PA, dt=dt)
         self._t += dt
+        if self.trace is not None:
+            st, channel_per_rad = self.twin_state, self.config.drive.channel_per_rad
+            self.trace.append({"t_s": self._t, "pressure_kpa_gauge": st.pressure * 1e-3,
+                               "sheath_length_mm": st.sheath_length * 1e3,
+                               "catheter_length_mm": st.catheter_length * 1e3,
+                               "channel_travel_mm": self._angles.channel * channel_per_rad * 1e3,
+                               "growth_stall": st.growth_stall})
