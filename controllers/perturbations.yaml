@@ -24,6 +24,6 @@ spread:                     # per-run spread over the twin's parameters (drawn o
   backlash: 0.05 mm         # assumption: Gaussian change of tendon.backlash (PHYSICS 0-0.3 mm), clipped at 0
 observer:                   # at the observer (truth and vision observers alike)
   noise: 0.2 mm             # assumption: Gaussian per coordinate; vision-sim's tracker scatters about this
-  dropout: 0.05             # assumption: 5 % of observations lose a tip ...
-  burst: 3                  # ... in bursts of 3 observations on average (glare, occlusion)
+  dropout: 0.05             # assumption: a tip is lost 5 % of the time ...
+  burst: 1 s                # ... in dropouts of 1 s on average (glare, the sheath's fold); 0 s: independent
   tips: both                # both tips drop out, independently

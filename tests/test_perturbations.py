@@ -145,29 +145,47 @@ def test_parameter_spread_is_per_run_seeded_and_mean_one(params):
     assert friction.tendon.backlash == params.tendon.backlash
 
 
-def _still_truth():
-    return GroundTruth(t=0.0, catheter_tip=[0.01, 0.05, 0.0], sheath_tip=[0.01, 0.048, 0.0],
-                       catheter_length_m=0.05, sheath_length_m=0.048, catheter_tangent=[0, 1, 0])
+class _Clock:
+    """Rig time of a still robot's truth, advancing ``dt`` per observation."""
+
+    def __init__(self, dt):
+        self.dt, self.t = dt, 0.0
+
+    def __call__(self):
+        self.t += self.dt
+        return GroundTruth(t=self.t, catheter_tip=[0.01, 0.05, 0.0], sheath_tip=[0.01, 0.048, 0.0],
+                           catheter_length_m=0.05, sheath_length_m=0.048, catheter_tangent=[0, 1, 0])
 
 
 def test_dropouts_come_at_the_rate_in_bursts_and_noise_is_gaussian():
-    settings = ObserverPerturbations(noise=0.2e-3, dropout=0.1, burst=4.0)
-    truth = _still_truth()
-    obs = PerturbedObserver(TruthObserver(lambda: truth), settings, seed=2,
-                            tangent=lambda: truth.catheter_tangent)
+    rate, burst, dt, n = 0.1, 0.5, 0.1, 4000
+    settings = ObserverPerturbations(noise=0.2e-3, dropout=rate, burst=burst)
+    truth = _Clock(dt)
+    obs = PerturbedObserver(TruthObserver(truth), settings, seed=2, tangent=lambda: np.array([0, 1, 0]))
     obs.open()
-    n = 4000
     seen = [obs.observe() for _ in range(n)]
     lost = np.array([[not o.valid, not o.sheath_valid] for o in seen])
-    # a Markov chain's runs are correlated: the rate's standard error grows by sqrt((1+r)/(1-r)),
-    # r = 1 - 1/burst - dropout/(burst (1 - dropout)) its lag-one correlation
-    r = 1 - 1 / 4.0 - 0.1 / (4.0 * 0.9)
-    sem = math.sqrt(0.1 * 0.9 / n * (1 + r) / (1 - r))
-    assert np.all(np.abs(lost.mean(axis=0) - 0.1) <= STAT_SIGMAS * sem)
+    # sampled every dt the process is a Markov chain: lost stays lost with q, its lag-one
+    # correlation is rho = exp(-dt / tau), tau = burst (1 - rate); the rate's standard error grows
+    # by sqrt((1 + rho) / (1 - rho)) and a run of lost observations lasts 1 / (1 - q) on average
+    rho = math.exp(-dt / (burst * (1 - rate)))
+    q = rate + (1 - rate) * rho
+    sem = math.sqrt(rate * (1 - rate) / n * (1 + rho) / (1 - rho))
+    assert np.all(np.abs(lost.mean(axis=0) - rate) <= STAT_SIGMAS * sem)
     runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], lost[:, 0].astype(int), [0]]))))[::2]
-    assert abs(runs.mean() - 4.0) <= STAT_SIGMAS * 4.0 / math.sqrt(len(runs))   # geometric, sd ~ mean
+    mean_run = 1 / (1 - q)
+    assert abs(runs.mean() - mean_run) <= STAT_SIGMAS * math.sqrt(q) / (1 - q) / math.sqrt(len(runs))
+    # bursts in seconds: sampled ten times as often, a dropout lasts as long on the rig clock
+    fine = PerturbedObserver(TruthObserver(_Clock(dt / 10)), settings, seed=2)
+    fine.open()
+    lost_fine = np.array([not fine.observe().valid for _ in range(4 * n)])
+    runs_fine = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], lost_fine.astype(int), [0]]))))[::2]
+    # (a run of lost observations then lasts about burst / (dt / 10) observations: geometric, so
+    # its standard deviation is about its mean)
+    assert abs(runs_fine.mean() * dt / 10 - burst) <= STAT_SIGMAS * burst / math.sqrt(len(runs_fine)) + dt
     ok = [o for o in seen if o.valid and o.sheath_valid]
-    err = np.array([o.catheter_tip - truth.catheter_tip for o in ok])
+    base = _Clock(0.0)()
+    err = np.array([o.catheter_tip - base.catheter_tip for o in ok])
     np.testing.assert_allclose(err.std(axis=0), 0.2e-3, rtol=NOISE_STD_RTOL)
     # the lead follows the noisy tips along the tangent
     lead = np.array([o.catheter_lead_m for o in ok])
@@ -175,7 +193,14 @@ def test_dropouts_come_at_the_rate_in_bursts_and_noise_is_gaussian():
     dropped = [o for o in seen if not o.valid]
     assert all(np.all(np.isnan(o.catheter_tip)) and o.reason == "dropout (perturbation)"
                and o.confidence == 0.0 and math.isnan(o.catheter_lead_m) for o in dropped)
+    # independent dropouts without a burst duration
+    independent = PerturbedObserver(TruthObserver(_Clock(dt)), ObserverPerturbations(dropout=rate), seed=2)
+    independent.open()
+    flags = np.array([not independent.observe().valid for _ in range(n)])
+    assert abs(flags.mean() - rate) <= STAT_SIGMAS * math.sqrt(rate * (1 - rate) / n)
+    assert abs(np.corrcoef(flags[1:], flags[:-1])[0, 1]) <= STAT_SIGMAS / math.sqrt(n)
     # the same seed replays the same observations after open()
+    truth.t = 0.0
     obs.open()
     again = [obs.observe() for _ in range(50)]
     np.testing.assert_array_equal([o.catheter_tip for o in again], [o.catheter_tip for o in seen[:50]])

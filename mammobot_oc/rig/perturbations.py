@@ -7,7 +7,7 @@ off by default), read from one YAML file by :func:`load_perturbations` and hande
     stall:    {probability: 0.1, duration: [3.5 s, 3.5 s]}   # growth stalls (twin)
     setback:  {mean: 2.75 mm, spread: 0.75 mm}               # sheath set-back per zig-zag (twin)
     spread:   {friction_cv: 0.3, creep_cv: 0.3, backlash: 0.05 mm}   # per-run parameter spread (twin)
-    observer: {noise: 0.2 mm, dropout: 0.05, burst: 3}        # vision noise, marker dropouts
+    observer: {noise: 0.2 mm, dropout: 0.05, burst: 1 s}      # vision noise, marker dropouts
 
 The twin-side part (:class:`~mammobot_oc.twin.perturbations.TwinPerturbations`) acts inside the
 twin's physics; see :mod:`mammobot_oc.twin.perturbations` for each profile's source. The
@@ -23,6 +23,7 @@ same run. The shipped profile (the values the bench runs with, each with its sou
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
@@ -58,8 +59,10 @@ class ObserverPerturbations(ParamSet):
     dropout: float = param(0.0, "1", "long-run fraction of observations in which a tip is lost "
                            "(0: off)", bounds=(0.0, 0.9),
                            source="assumption: glare, occlusion by the sheath, motion blur")
-    burst: float = param(1.0, "1", "mean length of a dropout burst (observations; 1: independent)",
-                         bounds=(1.0, 1000.0), source="assumption: a lost marker stays lost a few frames")
+    burst: float = param(0.0, "s", "mean duration of a dropout on the rig clock (0: each observation "
+                         "independent)", bounds=(0.0, 3600.0),
+                         source="assumption: a marker lost to glare or the sheath's fold stays lost "
+                                "for about a second")
     tips: DropoutTips = param("both", None, "which tips drop out: both (independently) | catheter | "
                               "sheath")
 
@@ -148,6 +151,7 @@ class PerturbedObserver:
     def _restart(self) -> None:
         self._rng = perturbation_rng(self.seed, "observer")
         self._lost = [False, False]          # catheter, sheath: in a dropout burst
+        self._t_last = None                  # rig time of the last observation (s)
 
     def __getattr__(self, name):
         # only reached for names this wrapper does not have: the inner observer's extras
@@ -162,16 +166,25 @@ class PerturbedObserver:
     def close(self) -> None:
         self.inner.close()
 
-    def _dropped(self, which: int) -> bool:
-        """One step of tip ``which``'s two-state chain (always one draw, in a fixed order)."""
+    def _dropped(self, which: int, t: float) -> bool:
+        """Tip ``which`` lost at rig time ``t``? (always one draw per tip, in a fixed order).
+
+        A two-state Markov process in continuous time: it leaves a dropout at the rate
+        ``1 / burst`` and enters one at ``dropout / (1 - dropout) / burst``, so it is lost a
+        fraction ``dropout`` of the time. Between observations ``dt`` apart the probability of
+        being lost relaxes from the last state toward ``dropout`` as ``exp(-dt / tau)``,
+        ``tau = burst (1 - dropout)``.
+        """
         s = self.settings
         u = self._rng.random()
         applies = s.tips == "both" or s.tips == ("catheter", "sheath")[which]
         if s.dropout <= 0.0 or not applies:
             return False
-        leave = 1.0 / s.burst                                   # P(burst ends)
-        enter = min(s.dropout * leave / (1.0 - s.dropout), 1.0)  # stationary P(lost) = dropout
-        self._lost[which] = (u >= leave) if self._lost[which] else (u < enter)
+        memory = 0.0
+        if s.burst > 0.0 and self._t_last is not None:
+            memory = math.exp(-max(t - self._t_last, 0.0) / (s.burst * (1.0 - s.dropout)))
+        p_lost = s.dropout + ((1.0 if self._lost[which] else 0.0) - s.dropout) * memory
+        self._lost[which] = u < p_lost
         return self._lost[which]
 
     def observe(self) -> Observation:
@@ -182,7 +195,7 @@ class PerturbedObserver:
         reasons = [obs.reason, obs.sheath_reason]
         noise = []
         for k in range(2):
-            dropped = self._dropped(k)
+            dropped = self._dropped(k, float(obs.t))
             jitter = self._rng.normal(0.0, s.noise, 3) if s.noise > 0 else np.zeros(3)
             noise.append(jitter)
             if valid[k] and dropped:
@@ -190,6 +203,7 @@ class PerturbedObserver:
                 reasons[k] = "dropout (perturbation)"
             elif valid[k]:
                 tips[k] = tips[k] + jitter
+        self._t_last = float(obs.t)
         lead = obs.catheter_lead_m
         if valid[0] and valid[1] and s.noise > 0:
             lead = lead + float((noise[0] - noise[1]) @ self._lead_direction(obs, lead))
