@@ -166,3 +166,44 @@ def test_penetrations_and_figure_of_a_phantom_run(phantom, m2):
     labels = [line.get_label() for line in fig.get_axes()[0].get_lines()]
     assert any(label.startswith("A:") for label in labels)
     assert "reference points" in labels
+
+
+def _synthetic_log(errors_by_target, mode="proportional"):
+    rows = []
+    for target, errors in enumerate(errors_by_target):
+        for n, (m, e) in enumerate(errors):
+            rows.append({"target": target, "target_cycle": n, "mode": m, "error_mm": e})
+        rows.append({"target": target, "target_cycle": len(errors), "mode": "end",
+                     "error_mm": errors[-1][1]})
+    return pd.DataFrame(rows)
+
+
+def test_stage_stats_measure_the_proportional_stages_pace():
+    from mammobot_oc.experiments.metrics import chattiest_target, stage_stats
+    k_p = 0.14
+    ideal = [("insert", 9.0)] + [("proportional", 5.0 * (1 - k_p) ** i) for i in range(17)]
+    slow = [("deflect", 6.0), ("proportional", 5.0), ("deflect", 4.0), ("proportional", 3.9),
+            ("deflect", 3.8), ("proportional", 3.0 * 0.5 ** 0.5)]
+    stats = stage_stats(_synthetic_log([ideal, slow]), k_p=k_p)
+    assert stats["cycles_by_mode"] == {"proportional": 20, "insert": 1, "deflect": 3}
+    p = stats["proportional"]
+    assert p["cycles"] == 20
+    np.testing.assert_allclose(p["median_contraction"], 1 - k_p, rtol=1e-12)
+    # ln(0.5 / 5) / ln(0.86) = 15.27 -> 16 cycles for each target that entered the stage at 5 mm
+    assert p["ideal_cycles"] == 16 + 16
+    # the first observation within 1 mm: cycle 12 of the first target (5 * 0.86^11 = 0.95 mm)
+    # plus the whole second target, which never got there (6 cycles)
+    assert stats["first_within_mm"]["1"] == 12 + 6
+    assert chattiest_target(_synthetic_log([ideal, slow])) == 1
+
+
+def test_comparison_figure_has_one_series_per_controller():
+    from mammobot_oc.experiments.figures import fig_compare
+    targets = [{"converged": c, "cycles": n, "error_mm": e, "truth_error_mm": e}
+               for c, n, e in ((True, 50, 0.4), (False, 300, 4.4))]
+    fig = fig_compare({"switching": {"targets": targets},
+                       "open-loop-mechanics": {"targets": targets[::-1]}})
+    labels = [line.get_label() for line in fig.get_axes()[0].get_lines()
+              if not line.get_label().startswith("_")]
+    assert labels == ["switching: 1/2 converged", "open-loop-mechanics: 1/2 converged"]
+    assert fig.get_axes()[0].get_yscale() == "log"

@@ -115,7 +115,7 @@ def _run(args) -> int:
     import pandas as pd
 
     from ..experiments import ExperimentConfig, run_experiment
-    from ..experiments.figures import fig_modes, fig_positioning
+    from ..experiments.figures import fig_compare, fig_modes, fig_positioning
     names = args.controller or ["switching"]
     if len(set(names)) != len(names):
         print("mammobot-oc: error: --controller lists a name twice", file=sys.stderr)
@@ -144,5 +144,7 @@ def _run(args) -> int:
         for i in range(min(n_targets, 4)):
             fig_positioning(runs, target=i).savefig(figures / f"compare_target{i}.png", dpi=110)
             fig_modes(runs, target=i).savefig(figures / f"compare_modes{i}.png", dpi=110)
+        fig_compare({n: r.metrics for n, r in results.items()}).savefig(
+            figures / "compare_targets.png", dpi=110)
         print(f"comparison figures in {figures}/")
     return 0

@@ -12,7 +12,8 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-__all__ = ["fig_positioning", "fig_converged", "fig_trajectory", "fig_phantom", "fig_modes"]
+__all__ = ["fig_positioning", "fig_converged", "fig_trajectory", "fig_phantom", "fig_modes",
+           "fig_compare"]
 
 
 def _log_if_positive(ax) -> None:
@@ -201,4 +202,32 @@ def fig_modes(runs: Mapping[str, pd.DataFrame], target: int = 0) -> Figure:
     axes[2].set_xlabel("duty cycle")
     axes[0].legend(fontsize=8)
     axes[0].set_title(f"target {target}: modes and tendon commands")
+    return fig
+
+
+def fig_compare(metrics: Mapping[str, Mapping]) -> Figure:
+    """Fig. 6 over every target: final error (truth, else vision) and cycles per target, one
+    marker series per controller (``metrics``: controller name -> its ``metrics.json``)."""
+    fig = Figure(figsize=(7.0, 5.5), constrained_layout=True)
+    axes = fig.subplots(2, 1, sharex=True)
+    markers = "os^dvx"
+    for k, (name, m) in enumerate(metrics.items()):
+        targets = m["targets"]
+        idx = np.arange(len(targets))
+        err = np.array([t["truth_error_mm"] if t["truth_error_mm"] is not None else
+                        (t["error_mm"] if t["error_mm"] is not None else np.nan)
+                        for t in targets], float)
+        conv = np.array([t["converged"] for t in targets], bool)
+        mk = markers[k % len(markers)]
+        line, = axes[0].plot(idx, err, mk, mfc="none", ls="-", lw=0.5,
+                             label=f"{name}: {int(conv.sum())}/{len(targets)} converged")
+        axes[0].plot(idx[conv], err[conv], mk, color=line.get_color())
+        axes[1].plot(idx, [t["cycles"] for t in targets], mk, ls="-", lw=0.5,
+                     color=line.get_color(), label=name)
+    axes[0].set_ylabel("final error [mm]")
+    _log_if_positive(axes[0])
+    axes[1].set_ylabel("cycles")
+    axes[1].set_xlabel("target (filled: converged)")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title("controllers on the same targets")
     return fig

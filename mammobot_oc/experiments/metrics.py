@@ -18,7 +18,8 @@ import pandas as pd
 
 from ..control import RunResult
 
-__all__ = ["compute_metrics", "chatter_stats", "outcomes_from_cycles", "PAPER", "METRIC_KEYS"]
+__all__ = ["compute_metrics", "chatter_stats", "chattiest_target", "stage_stats", "outcomes_from_cycles", "PAPER",
+           "METRIC_KEYS"]
 
 #: The paper's figures (Tables III-IV, IV-D) for the printed comparison, never fitted to.
 PAPER = {
@@ -107,6 +108,59 @@ def chatter_stats(cycles: pd.DataFrame) -> dict:
     return {"mode_switches": int(switches), "deflect_proportional_flips": int(flips),
             "tendon_reversals": int(reversals),
             "modes": {str(k): int(v) for k, v in counts.items()}}
+
+
+def chattiest_target(cycles: pd.DataFrame) -> int:
+    """The target with the most mode switches (the lowest index on a tie; 0 for an empty log)."""
+    steps = cycles[~cycles["mode"].isin(["end", "stopped"])]
+    best, best_n = 0, -1
+    for index, group in steps.groupby("target", sort=True):
+        modes = group["mode"].tolist()
+        n = sum(a != b for a, b in zip(modes[:-1], modes[1:]))
+        if n > best_n:
+            best, best_n = int(index), n
+    return best
+
+
+def stage_stats(cycles: pd.DataFrame, *, k_p: float | None = None, tolerance_mm: float = 0.5,
+                within_mm=(0.5, 0.72, 1.0)) -> dict:
+    """Where the duty cycles of a run go: per controller mode, and the proportional stage's pace.
+
+    ``cycles_by_mode``: totals per mode. ``proportional``: ``cycles`` spent in it, the median
+    measured contraction of the error per proportional cycle (vision error ratio of consecutive
+    proportional cycles above ``tolerance_mm``; eq. (18) with gain K_p ideally gives 1 - K_p), the
+    ideal cycles ``sum ceil(ln(tol / e0) / ln(1 - K_p))`` from each target's error ``e0`` on
+    entering the stage (with ``k_p``), and the measured ones. ``first_within``: per distance, the
+    cycles of the run up to each target's first observation within it (the run would have been
+    that long had the step ended there, dwell not counted).
+    """
+    steps = cycles[~cycles["mode"].isin(["stopped"])]
+    out: dict = {"cycles_by_mode": {str(k): int(v) for k, v in
+                                    steps[steps["mode"] != "end"]["mode"].value_counts().items()}}
+    ratios, ideal, measured, first = [], 0, 0, {float(w): 0 for w in within_mm}
+    for _, group in steps.groupby("target"):
+        modes = group["mode"].to_numpy(str)
+        err = group["error_mm"].to_numpy(float)
+        n = int((modes != "end").sum())
+        for w in first:
+            hit = np.flatnonzero(np.isfinite(err) & (err < w))
+            first[w] += int(hit[0]) if len(hit) else n
+        prop = np.flatnonzero(modes == "proportional")
+        if not len(prop):
+            continue
+        measured += len(prop)
+        e = err[prop]
+        consecutive = np.diff(prop) == 1
+        ok = consecutive & np.isfinite(e[:-1]) & np.isfinite(e[1:]) & (e[:-1] > tolerance_mm)
+        ratios += (e[1:][ok] / e[:-1][ok]).tolist()
+        if k_p and np.isfinite(e[0]) and e[0] > tolerance_mm:
+            ideal += int(math.ceil(math.log(tolerance_mm / e[0]) / math.log(1.0 - k_p)))
+    out["proportional"] = {"cycles": measured,
+                           "median_contraction": float(np.median(ratios)) if ratios else None,
+                           "ideal_contraction": (1.0 - k_p) if k_p else None,
+                           "ideal_cycles": ideal if k_p else None}
+    out["first_within_mm"] = {f"{w:g}": c for w, c in first.items()}
+    return out
 
 
 def outcomes_from_cycles(cycles: pd.DataFrame, controller: str = "") -> RunResult:

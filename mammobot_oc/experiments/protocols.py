@@ -166,6 +166,8 @@ class PhantomProtocol(ParamSet):
     trunk_spacing: float = param(25e-3, "m", "reference points along the trunk (straight: the "
                                  "robot grows it in insertion mode)", bounds=(0.0, 1.0),
                                  open_lower=True, **_M)
+    back_spacing: float = param(4e-3, "m", "reference points on the way back to the bifurcation",
+                                bounds=(0.0, 0.1), open_lower=True, **_M)
     skip: float = param(8e-3, "m", "no reference points this close to the base",
                         bounds=(0.0, 1.0), **_M)
     pass_tolerance: float = param(1.5e-3, "m", "a waypoint is passed within this planar distance",
@@ -209,9 +211,10 @@ class PhantomProtocol(ParamSet):
         pts = _resample(self.trunk.points(), self.trunk_spacing)
         return pts[np.hypot(pts[:, 0], pts[:, 1]) > self.skip]
 
-    def _beyond(self, branch: str) -> np.ndarray:
+    def _beyond(self, branch: str, spacing: float | None = None) -> np.ndarray:
         """The branch's reference points beyond the bifurcation (m)."""
-        return _resample({p.name: p for p in self.branches}[branch].points(), self.spacing)
+        return _resample({p.name: p for p in self.branches}[branch].points(),
+                         self.spacing if spacing is None else spacing)
 
     def branch_points_m(self, branch: str) -> np.ndarray:
         """Reference points from the base into ``branch`` (trunk, then branch)."""
@@ -224,7 +227,7 @@ class PhantomProtocol(ParamSet):
             if k and self.between == "retract":
                 # back along the previous branch's own points (the tendon relaxes with them; a
                 # straight retraction at the branch's bend sweeps the tip across its outer wall)
-                back = self._beyond(self.names[k - 1])[:-1][::-1]
+                back = self._beyond(self.names[k - 1], self.back_spacing)[:-1][::-1]
                 legs.append((f"{self.names[k - 1]} back",
                              np.vstack([back, self.bifurcation_m[None, :]]), False))
                 legs.append((name, self._beyond(name), True))

@@ -26,7 +26,7 @@ import yaml
 
 from ..control import Progress, Reference, make_controller, run
 from .figures import fig_converged, fig_modes, fig_phantom, fig_positioning, fig_trajectory
-from .metrics import PAPER, chatter_stats, compute_metrics
+from .metrics import PAPER, chattiest_target, chatter_stats, compute_metrics, stage_stats
 from .protocols import EXPERIMENTS, ExperimentError, load_protocols, targets_from_csv
 
 __all__ = ["ExperimentConfig", "ExperimentResult", "run_experiment", "phantom_penetrations"]
@@ -266,7 +266,9 @@ def _run(config, protocols, reference, diagonal, controller, out, paths,
     cycles = pd.read_csv(paths["cycles"])
     metrics = compute_metrics(result, cycles, experiment=config.experiment, rig=str(config.rig),
                               diagonal_mm=diagonal)
+    k_p = getattr(getattr(controller, "settings", None), "k_p", None)
     summary = {"stop_reasons": [o.reason for o in result.outcomes], "chatter": chatter_stats(cycles),
+               "stages": stage_stats(cycles, k_p=k_p, tolerance_mm=protocols.stop.tolerance * 1e3),
                "paper": PAPER.get(config.experiment, {}), "diagonal_mm": diagonal}
     if config.experiment == "phantom":
         summary["penetrations"] = phantom_penetrations(cycles, protocols.phantom, reference.groups,
@@ -303,7 +305,8 @@ def _perturbation_record(rig) -> dict:
 
 def _figures(config, metrics, summary, cycles, reference, protocols) -> dict:
     name = metrics["controller"]
-    figs = {"modes": fig_modes({name: cycles}, target=0)}
+    # the modes of the target that switched most: a chattering law is shown, not hidden
+    figs = {"modes": fig_modes({name: cycles}, target=chattiest_target(cycles))}
     if config.experiment == "target":
         figs["converged"] = fig_converged(metrics, cycles)
         figs["positioning"] = fig_positioning({name: cycles}, target=0)

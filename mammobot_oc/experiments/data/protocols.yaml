@@ -33,6 +33,7 @@ phantom:                   # a 2-D duct in the spirit of Fig. 9 (a scaled mammar
   trunk_spacing: 20 mm     # along the straight trunk only its end (the robot grows it in insert mode)
   skip: 8 mm               # no reference points this close to the base (the channel's exit)
   pass_tolerance: 1.5 mm   # a waypoint is passed within this; a branch's last point converges
+  back_spacing: 4 mm       # on the way back
   between: retract         # back along A to the bifurcation, then into B (not home and regrow)
   trunk:
     x: {value: [0, 0], unit: mm}
