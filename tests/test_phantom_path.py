@@ -67,10 +67,13 @@ def test_reference_enters_a_retracts_to_the_bifurcation_and_enters_b(phantom):
     assert back and back[0] == ends["A"] + 1
     np.testing.assert_allclose(ref.points[back[-1], :2], phantom.bifurcation_m,
                                atol=GEOMETRY_ATOL_M)
-    # the way back retraces A's own points
-    a_pts = ref.points[:ends["A"] + 1, :2]
-    for p in ref.points[back[:-1], :2]:
-        assert np.min(np.hypot(*(a_pts - p).T)) < GEOMETRY_ATOL_M
+    # the way back runs on A's centreline, back_spacing apart, toward the bifurcation
+    back_pts = ref.points[back, :2]
+    np.testing.assert_allclose(phantom.wall_distance_m(back_pts, "A"), -phantom.half_width,
+                               atol=1e-9)
+    steps = np.hypot(*np.diff(np.vstack([ref.points[ends["A"], :2], back_pts]), axis=0).T)
+    assert np.all(steps <= phantom.back_spacing + 1e-9)
+    assert np.all(np.diff(np.hypot(*(back_pts - phantom.bifurcation_m).T)) < 0)
     # no homing between the branches; with between: home, B starts from the retracted robot
     assert not any(ref.starts_from_home(i) for i in range(1, len(ref)))
     homed = dataclasses.replace(phantom, between="home").reference()

@@ -161,16 +161,16 @@ class PhantomProtocol(ParamSet):
     tip_radius: float = param(0.6e-3, "m", "radius of the tracked tip (the catheter's): a "
                               "penetration is the tip's body past the wall", bounds=(0.0, 0.05),
                               **_M)
-    spacing: float = param(5e-3, "m", "reference points along each branch", bounds=(0.0, 0.1),
+    spacing: float = param(7e-3, "m", "reference points along each branch", bounds=(0.0, 0.1),
                            open_lower=True, **_M)
-    trunk_spacing: float = param(25e-3, "m", "reference points along the trunk (straight: the "
+    trunk_spacing: float = param(20e-3, "m", "reference points along the trunk (straight: the "
                                  "robot grows it in insertion mode)", bounds=(0.0, 1.0),
                                  open_lower=True, **_M)
     back_spacing: float = param(4e-3, "m", "reference points on the way back to the bifurcation",
                                 bounds=(0.0, 0.1), open_lower=True, **_M)
     skip: float = param(8e-3, "m", "no reference points this close to the base",
                         bounds=(0.0, 1.0), **_M)
-    pass_tolerance: float = param(1.5e-3, "m", "a waypoint is passed within this planar distance",
+    pass_tolerance: float = param(2e-3, "m", "a waypoint is passed within this planar distance",
                                   bounds=(0.0, 0.05), **_M)
     between: Literal["retract", "home"] = param("retract", "1", "between branches: back to the "
                                                 "bifurcation along the branch, or home")

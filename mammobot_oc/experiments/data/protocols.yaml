@@ -25,21 +25,26 @@ circle:                    # trajectory (IV-C): 30 mm diameter
 phantom:                   # a 2-D duct in the spirit of Fig. 9 (a scaled mammary duct; no contact forces)
   # A Y from above: a straight trunk from the channel's exit to a bifurcation, branch A curving off
   # toward the tendon side, branch B nearly straight on. Doubled-duct scale: an 8 mm lumen for the
-  # 5 mm sheath. Every point lies in the default rig's reach (tests/test_experiments.py checks the
+  # 5 mm sheath. Every point lies in the default rig's reach (tests/test_phantom_path.py checks the
   # identified M2's tendon travel for each against the rig's range).
   half_width: 4 mm         # lumen radius; the walls bound the union of the trunk's and branches' tubes
   tip_radius: 0.6 mm       # the catheter's radius: a penetration is the tip's body past a wall
-  spacing: 5 mm            # reference points along each branch (dense: they steer into the branch)
+  spacing: 7 mm            # reference points along each branch: above epsilon_l (5 mm), so each step
+                           # opens in the model-based insertion mode at the full growth per cycle
+                           # (at 5 mm every step is the proportional stage's: 542 s instead of 455 s)
   trunk_spacing: 20 mm     # along the straight trunk only its end (the robot grows it in insert mode)
   skip: 8 mm               # no reference points this close to the base (the channel's exit)
-  pass_tolerance: 1.5 mm   # a waypoint is passed within this; a branch's last point converges
-  back_spacing: 4 mm       # on the way back
+  pass_tolerance: 2 mm     # a waypoint is passed within this (the lumen leaves the tip 3.4 mm);
+                           # a branch's last point converges under the stop rules below
+  back_spacing: 4 mm       # on the way back: below epsilon_l, so the proportional stage retracts and
+                           # relaxes the tendon together (at 7 mm the insertion mode retracted at
+                           # the held tendon and the tip swept 0.25-1.2 mm into the crotch)
   between: retract         # back along A to the bifurcation, then into B (not home and regrow)
   trunk:
     x: {value: [0, 0], unit: mm}
     y: {value: [0, 20], unit: mm}
   branches:
-    - name: A              # curves off toward the tendon side (about 40 deg at its end)
+    - name: A              # curves off toward the tendon side (about 50 deg at its end)
       x: {value: [0, 0.8, 2.6, 5.4, 8.9, 12.8], unit: mm}
       y: {value: [20, 25, 30, 34.6, 38.6, 42.0], unit: mm}
     - name: B              # nearly straight on
