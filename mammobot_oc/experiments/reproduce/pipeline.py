@@ -143,32 +143,18 @@ def _experiment(kind: str, controller: str, rig: str, folder: str, params: str, 
             "truth_mae_mm": m["truth"]["mae_mm"], "cycles": m["iterations"]}
 
 
-def _bench(config: ReproduceConfig, rig: str, folder: str, params: str, seed: int,
-           workers: int) -> dict:
-    from .. import bench as bench_module
-    overrides = {"samples": config.bench_samples, "seeds": config.bench_seeds,
-                 "controllers": tuple(config.bench_controllers),
-                 "protocols": tuple(config.bench_protocols),
-                 "max_targets": config.bench_max_targets}
-    overrides.update(_bench_extra_overrides(bench_module, rig=rig, params=params, seed=seed))
-    bench_config = bench_module.load_bench_config(None, **overrides)
-    result = bench_module.run_bench(bench_config, out=folder, workers=workers, progress=True)
-    return {"rows": int(len(result.table))}
-
-
-def _bench_extra_overrides(bench_module, **wanted) -> dict:
-    """The bench settings this run passes on where the bench has such a field (rig, model)."""
-    import dataclasses as dc
-    cls = getattr(bench_module, "BenchConfig", None)
-    fields = {f.name for f in dc.fields(cls)} if cls is not None else set()
-    names = {"rig": ("rig",), "params": ("model", "model_file"), "seed": ("base_seed", "seed")}
-    out = {}
-    for key, candidates in names.items():
-        for name in candidates:
-            if name in fields:
-                out[name] = wanted[key]
-                break
-    return out
+def _bench(config: ReproduceConfig, rig: str, folder: str, params: str, protocols: str,
+           seed: int, workers: int) -> dict:
+    from ..bench import load_bench_config, run_bench
+    bench_config = load_bench_config(
+        None, samples=config.bench_samples,
+        seeds=tuple(range(seed, seed + config.bench_seeds)),
+        controllers=tuple(config.bench_controllers), protocols=tuple(config.bench_protocols),
+        max_targets=config.bench_max_targets, rig=rig, model=params, protocols_file=protocols)
+    result = run_bench(bench_config, out=folder, workers=workers, progress=True)
+    table = result.table
+    failed = int((table["status"] != "ok").sum()) if "status" in table else 0
+    return {"runs": int(len(table)), "failed": failed}
 
 
 def bench_available() -> bool:
@@ -251,15 +237,20 @@ def plan_steps(config: ReproduceConfig, out: Path, *, rig: str, seed: int, worke
                               _EXPERIMENT_OUTPUTS, title))
     use_bench = config.bench if bench is None else bench
     if use_bench:
-        spec = {"kind": "bench", "format": STEP_FORMAT["bench"], "rig": rig, "seed": seed, "params_sha256": params_sha,
-                "samples": config.bench_samples, "seeds": config.bench_seeds,
+        spec = {"kind": "bench", "format": STEP_FORMAT["bench"], "rig": rig, "seed": seed,
+                "params_sha256": params_sha, "samples": config.bench_samples,
+                "placement": {k: placement[k if k != "target" else "grid"]
+                              for k in config.bench_protocols},
+                "stop": placement["stop"], "seeds": config.bench_seeds,
                 "controllers": list(config.bench_controllers),
                 "protocols": list(config.bench_protocols),
                 "max_targets": config.bench_max_targets}
         steps.append(Step("bench", out / "bench", spec,
                           functools.partial(_bench, config, rig, str(out / "bench"),
-                                            str(paths["params"]), seed, workers),
-                          ("bench.csv", "summary.json"), "MPC against switching"))
+                                            str(paths["params"]), str(paths["protocols"]), seed,
+                                            workers),
+                          ("bench.csv", "summary.json"), "MPC against switching",
+                          clear=False))
     return steps, {"protocols_obj": protocols, **paths}
 
 
@@ -324,7 +315,7 @@ def run_reproduce(config: ReproduceConfig | None = None, *, out: str | Path = "r
     rig = RIGS[bool(vision)]
     want_bench = config.bench if bench is None else bench
     bench_note = ""
-    if want_bench and not bench_available():
+    if want_bench and not bench_available():  # an older experiments layer
         want_bench, bench_note = False, "no bench in this version (mammobot_oc.experiments.bench)"
     run_info = {"section": section, "rig": rig, "seed": seed, "workers": workers,
                 "config": config.to_dict(), "bench_note": bench_note}
@@ -367,7 +358,10 @@ def run_reproduce(config: ReproduceConfig | None = None, *, out: str | Path = "r
     def run_inline(step):
         if check(step):
             return
-        clear_step(step, out)
+        if step.clear:
+            clear_step(step, out)
+        else:       # the step resumes itself (the bench compares its own settings per run)
+            step.folder.mkdir(parents=True, exist_ok=True)
         _say(f"{tag(step.name)}: running ({step.title})", progress)
         started = time.perf_counter()
         try:

@@ -395,35 +395,64 @@ def _phantom(run: _Run) -> list:
     if not runs:
         return blocks + [Para("No phantom run finished.")]
     paper = runs[0][1]["summary"].get("paper", {})
-    rows = [["paper", "-", "-", "-", "-", fmt(paper.get("completion_s"), 1),
+    rows = [["paper", "all", "-", "-", "-", "-", fmt(paper.get("completion_s"), 1),
              fmt(paper.get("mean_sheath_catheter_mm"), 2)]]
     readings = []
     for name, r in runs:
         m, pen = r["metrics"], r["summary"].get("penetrations", {})
-        for branch, p in pen.items():
-            rows.append([name, branch, "yes" if p.get("reached") else "no", str(p.get("count")),
-                         fmt(p.get("max_depth_mm"), 2), fmt(p.get("time_s"), 1), "-"])
-        rows.append([name, "all", f"{m['n_converged']}/{m['n_targets']} steps", "-", "-",
-                     fmt(m["completion_s"], 1), fmt(m["truth"].get("mean_sheath_catheter_mm"), 2)])
-        reached = [b for b, p in pen.items() if p.get("reached")]
-        walls = sum(int(p.get("count") or 0) for p in pen.values())
-        readings.append(f"**{name}**: reached {len(reached)} of {len(pen)} branches with {walls} "
-                        f"wall penetration(s); time: "
-                        f"{_ratio_words(m['completion_s'], paper.get('completion_s'), 's', 1)}; "
-                        f"our duct is a 2-D channel of our own (the paper's phantom geometry is "
-                        f"not given) with no contact forces, so the times compare only loosely.")
-    blocks.append(Table(["run", "branch", "reached", "wall penetrations", "max depth [mm]",
-                         "time [s]", "sheath-catheter [mm]"], rows,
-                        ["l", "l", "l", "r", "r", "r", "r"]))
+        total = pen.get("total", {})
+        for label, p in pen.items():
+            if label == "total":
+                continue
+            reached = ("yes" if p["reached"] else "no") if "reached" in p else "-"
+            rows.append([name, label, reached, str(p.get("count")), fmt(p.get("max_depth_mm"), 2),
+                         str(p.get("cycles")), fmt(p.get("time_s"), 1), "-"])
+        rows.append([name, "all", ", ".join(total.get("reached", [])) or "none",
+                     str(total.get("count")), fmt(total.get("max_depth_mm"), 2),
+                     str(m["iterations"]), fmt(m["completion_s"], 1),
+                     fmt(m["truth"].get("mean_sheath_catheter_mm"), 2)])
+        branches = [k for k, p in pen.items() if k != "total" and "reached" in p]
+        text = (f"**{name}**: reached {len(total.get('reached', []))} of {len(branches)} "
+                f"branches with {total.get('count')} wall penetration(s) (deepest "
+                f"{fmt(total.get('max_depth_mm'), 2)} mm); time: "
+                f"{_ratio_words(m['completion_s'], paper.get('completion_s'), 's', 1)}")
+        if "bound_s" in total:
+            text += (f"; at the full insertion per cycle the reference's arc-length changes "
+                     f"alone need {total['bound_cycles']} cycles ({fmt(total['bound_s'], 1)} s "
+                     f"on the rig clock)")
+        text += ("; our duct is a 2-D channel of our own (the paper does not give its "
+                 "phantom's geometry) without contact forces, so the times compare loosely.")
+        readings.append(text)
+    blocks.append(Table(["run", "part", "reached", "wall penetrations", "max depth [mm]",
+                         "cycles", "time [s]", "sheath-catheter [mm]"], rows,
+                        ["l", "l", "l", "r", "r", "r", "r", "r"]))
     blocks.append(Para("From `phantom/<controller>/metrics.json` and `summary.json` "
-                       "(penetrations: entries of the catheter tip, ground truth, into the "
-                       "duct wall). The paper's row is its autonomous run."))
+                       "(penetrations: entries of the catheter tip's body, ground truth, past "
+                       "the duct wall; time on the rig clock). The paper's row is its autonomous "
+                       "run."))
     blocks.append(Bullets(readings))
     for name, _ in runs:
         blocks.append(Figure(f"phantom/{name}/figures/phantom.png",
                              f"Fig. 10 ({name}): the catheter tip in the duct "
                              f"(phantom/{name}/figures/phantom.png)"))
     return blocks
+
+
+#: bench.csv columns the report shows per (protocol, controller): (header, column, statistic, digits)
+BENCH_COLUMNS = (("converged [%]", "converged_frac", "mean100", 1),
+                 ("truth MAE [mm] median", "truth_mae_mm", "median", 3),
+                 ("truth MAE [mm] max", "truth_mae_mm", "max", 3),
+                 ("cycles median", "cycles", "median", 0),
+                 ("MPC fallbacks", "fallbacks", "sum", 0))
+
+
+def _statistic(values: pd.Series, how: str) -> float | None:
+    values = pd.to_numeric(values, errors="coerce").dropna()
+    if not len(values):
+        return None
+    if how == "mean100":
+        return 100 * float(values.mean())
+    return float(getattr(values, how)())
 
 
 def _bench(run: _Run) -> list:
@@ -434,30 +463,42 @@ def _bench(run: _Run) -> list:
         text = note or "The bench did not run (`--no-bench` or the settings' `bench: false`)."
         return blocks + [Para(text)]
     table = pd.read_csv(folder / "bench.csv")
-    blocks += _bench_table(table)
-    blocks.append(Para(f"From `bench/bench.csv` ({len(table)} rows: one experiment run each, "
-                       f"folders in `bench/runs/`)."))
+    ok = table[table["status"] == "ok"] if "status" in table else table
+    rows = []
+    for (protocol, controller), part in ok.groupby(["protocol", "controller"], sort=False):
+        samples = part["sample"].nunique() if "sample" in part else len(part)
+        rows.append([protocol, controller, str(len(part)), str(samples)]
+                    + [fmt(_statistic(part[col], how), d) if col in part else "n/a"
+                       for _, col, how, d in BENCH_COLUMNS])
+    blocks.append(Table(["protocol", "controller", "runs", "twin samples"]
+                        + [h for h, _, _, _ in BENCH_COLUMNS], rows,
+                        ["l", "l"] + ["r"] * (2 + len(BENCH_COLUMNS))))
+    failed = len(table) - len(ok)
+    blocks.append(Para(f"From `bench/bench.csv` ({len(table)} runs, {failed} failed; each run one "
+                       f"experiment folder in `bench/runs/`, on a twin drawn by "
+                       f"`sample_twin_params`)."))
+    summary = _read_json(folder / "summary.json") or {}
+    paired = summary.get("paired") or []
+    if paired:
+        prow = []
+        for p in paired:
+            t = p.get("t_ci") or [None, None]
+            b = p.get("bootstrap_ci") or [None, None]
+            prow.append([p["protocol"], p["difference"], p["metric"], str(p["n_pairs"]),
+                         fmt(p.get("mean"), 3), f"[{fmt(t[0], 3)}, {fmt(t[1], 3)}]",
+                         f"[{fmt(b[0], 3)}, {fmt(b[1], 3)}]", fmt(p.get("win_rate"), 2)])
+        level = fmt(100 * paired[0].get("confidence", 0.95), 0)
+        blocks.append(Table(["protocol", "difference", "metric", "pairs", "mean",
+                             f"t {level} % interval", f"bootstrap {level} % interval",
+                             "win rate"], prow, ["l", "l", "l", "r", "r", "r", "r", "r"]))
+        blocks.append(Para("Paired differences over the same twin samples and seeds, from "
+                           "`bench/summary.json` (computed by the bench from `bench.csv`). With "
+                           "this few pairs an interval is wide or missing: the full bench is "
+                           "`mammobot-oc bench` (controllers/README.md)."))
     for png in sorted((folder / "figures").glob("*.png")):
         rel = png.relative_to(run.out).as_posix()
         blocks.append(Figure(rel, f"bench: {png.stem} ({rel})"))
     return blocks
-
-
-def _bench_table(table: pd.DataFrame) -> list:
-    """Per controller (and experiment): run count and the mean of every numeric column."""
-    keys = [c for c in ("experiment", "protocol", "controller") if c in table.columns]
-    numeric = [c for c in table.columns if c not in keys and pd.api.types.is_numeric_dtype(table[c])
-               and not c.endswith(("seed", "sample", "_id")) and c not in ("seed", "sample")]
-    if not keys:
-        return [Para("`bench.csv` names no controller column.")]
-    grouped = table.groupby(keys, sort=True)
-    header = keys + ["runs"] + [f"mean {c}" for c in numeric]
-    rows = []
-    for key, part in grouped:
-        key = key if isinstance(key, tuple) else (key,)
-        rows.append([str(k) for k in key] + [str(len(part))]
-                    + [fmt(part[c].mean(), 3) for c in numeric])
-    return [Table(header, rows, ["l"] * len(keys) + ["r"] * (len(header) - len(keys)))]
 
 
 def _errata(run: _Run) -> list:

@@ -41,6 +41,8 @@ class Step:
     action: Callable[[], object]
     outputs: tuple[str, ...]
     title: str = ""
+    #: empty the folder before running again (False: the step resumes inside its folder)
+    clear: bool = True
 
 
 def file_digest(path: Path) -> str:
