@@ -214,3 +214,17 @@ def test_quick_run_report_matches_its_files(tmp_path):
     checked = _check_report_against_files(out)
     assert checked["target"] == 5 and checked["square"] >= 2 and checked["circle"] >= 2
     assert (out / "report.html").stat().st_size > 10_000
+
+
+def test_readme_set_up_commands_are_reproduce_and_the_ci_test_command():
+    """The README's two set-up commands: the first runs `mammobot-oc reproduce`, the second is
+    exactly the test command `.ci/run` calls."""
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    blocks = re.findall(r"```bash\n(.*?)\n```", readme, flags=re.S)
+    first, second = blocks[0].strip(), blocks[1].strip()
+    assert first.endswith("&& mammobot-oc reproduce")
+    ci = (root / ".ci" / "run").read_text()
+    test_command = second.split("&& ", 2)[-1]      # after the venv and its activation
+    assert test_command.startswith("pip install -e")
+    assert test_command in ci.splitlines()
