@@ -26,6 +26,7 @@ import json
 import math
 import multiprocessing
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -432,6 +433,13 @@ def _run_experiments(steps, workers, out, progress, check, finish, fail, tag) ->
                 continue
             finish(step, wall, summary)
     except KeyboardInterrupt:
+        # a Ctrl-C at the terminal reaches the workers too; a SIGTERM reaches only this process:
+        # pass it on, so that every running experiment ends in its safe stop with its log kept
+        for child in multiprocessing.active_children():
+            try:
+                os.kill(child.pid, signal.SIGINT)
+            except OSError:
+                pass
         pool.shutdown(wait=True, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
