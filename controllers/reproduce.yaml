@@ -21,7 +21,7 @@ default:
 quick:
   grid: [1, 1]                 # one target, the grid's centre
   target_controllers: [switching, switching-paper, open-loop-mechanics, open-loop-kinematics, mpc]
-  trajectory_controllers: [switching, mpc]
+  trajectory_controllers: [switching]      # the MPC on the target only
   phantom_controllers: [switching]
   square_spacing: 12.5 mm      # a coarser square (8 steps), circle (6 steps) and phantom
   circle_points: 6

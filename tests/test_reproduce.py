@@ -212,7 +212,7 @@ def test_quick_run_report_matches_its_files(tmp_path):
     out = tmp_path / "quick"
     assert main(["reproduce", "--quick", "--out", str(out)]) == 0
     checked = _check_report_against_files(out)
-    assert checked["target"] == 5 and checked["square"] >= 2 and checked["circle"] >= 2
+    assert checked["target"] == 5 and checked["square"] >= 1 and checked["circle"] >= 1
     assert (out / "report.html").stat().st_size > 10_000
 
 
