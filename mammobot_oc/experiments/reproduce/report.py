@@ -319,10 +319,11 @@ def _reading_target(run: _Run, name: str, r: dict, paper: dict) -> str:
     elif m["n_converged"] == m["n_targets"] and run.tolerance_mm is not None:
         vision = m["vision"].get("mae_mm")
         if vision is not None and vision <= run.tolerance_mm:
-            parts.append(f"every target converged, so the vision-frame error is below the "
-                         f"{fmt(run.tolerance_mm, 2)} mm tolerance by construction; the "
-                         f"paper's larger figure includes its real rig's noise and its own, "
-                         f"unstated, stopping rule")
+            parts.append(f"every target converged, so each vision-frame error is below the "
+                         f"{fmt(run.tolerance_mm, 2)} mm tolerance by construction (vision-frame "
+                         f"MAE {_ratio_words(vision, paper.get('mae_mm'), 'mm')}, the paper's "
+                         f"also in its vision frame): our figure is set by our stopping rule, and "
+                         f"the paper's rule is not printed")
     elif m["n_converged"] < m["n_targets"]:
         others = sorted(set(x for x in reasons if x != "converged"))
         parts.append(f"the others stopped on: {', '.join(others)}")
