@@ -15,7 +15,12 @@ mpc:
   slack_linear: 100.0        # alignment slack, per mm (exact penalty)
   slack_quadratic: 100.0     # alignment slack, per mm^2
   align_threshold: 6 mm      # paper III-E: catheter-only alignment beyond this lead
-  disturbance_gain: 0.5      # output-disturbance filter gain per cycle (offset-free feedback)
+  early_align_beyond: 2 mm   # align one growth cycle early only while further from the target
+  disturbance_gain: 0.5      # disturbance filter gain per cycle (offset-free feedback)
+  disturbance_model: curvature  # curvature: an offset on the model's curvature | output: on the tip
+  length_source: observed    # the catheter length of the observed tip (inverse CC) | executor
+  length_gain: 0.7           # weight of the observed length against the predicted one
+  efficiency_gain: 0.3       # filter gain of the growth per commanded insertion (0: fixed at 1)
   deadline: 500 ms           # a later solve falls back to the switching controller this cycle
   min_move: 0.01 mm          # smaller increments are not sent
   tendon_phase: low

@@ -42,7 +42,7 @@ import numpy as np
 from ..hardware.executor import Command
 from ..params import P_ATM_PA, ParamSet, load_yaml_mapping, param
 from .base import ControlError, Decision, Target
-from .model import ControlModel
+from .model import ControlModel, cc_config
 from .mpc_model import PredictionModel, PredictionSettings
 from .mpc_problem import SOLVERS, MpcBounds, MpcProblem, MpcSolution, MpcWeights, ramp_reference
 from .switching import SwitchingController, SwitchingSettings, catheter_lead
@@ -73,8 +73,22 @@ class MpcSettings(ParamSet):
     align_threshold: float = param(6e-3, "m", "catheter-sheath lead that starts alignment",
                                    bounds=(0.0, 1.0), open_lower=True, source="paper III-E",
                                    edge_unit="mm")
-    disturbance_gain: float = param(0.5, "1", "output-disturbance filter gain alpha per cycle",
+    early_align_beyond: float = param(2e-3, "m", "alignment starts before the lead reaches the "
+                                      "threshold (one growth cycle's drift early) only while the "
+                                      "tip is further than this from the target",
+                                      bounds=(0.0, 1.0), edge_unit="mm")
+    disturbance_gain: float = param(0.5, "1", "disturbance filter gain alpha per cycle",
                                     bounds=(0.0, 1.0), open_lower=True)
+    disturbance_model: str = param("curvature", "", "curvature (an offset on the model's "
+                                   "curvature) | output (an offset on the tip)")
+    length_source: str = param("observed", "", "observed (the catheter length of the observed "
+                               "tip, inverse CC, with the executor's as the prediction between "
+                               "observations) | executor (the executor's estimate only)")
+    length_gain: float = param(0.7, "1", "weight of the observed length against the predicted "
+                               "one per cycle", bounds=(0.0, 1.0), open_lower=True)
+    efficiency_gain: float = param(0.3, "1", "filter gain of the growth-efficiency estimate "
+                                   "(growth per commanded insertion, grow and retract apart); 0: "
+                                   "fixed at 1", bounds=(0.0, 1.0))
     deadline: float = param(0.5, "s", "a solve later than this falls back to switching",
                             bounds=(0.0, 1e3), edge_unit="ms")
     min_move: float = param(0.01e-3, "m", "smaller increments are not sent (below a servo tick)",
@@ -91,6 +105,12 @@ class MpcSettings(ParamSet):
             errors.append(f"tendon_phase must be high or low, got {self.tendon_phase!r}")
         if self.fallback != "switching":
             errors.append(f"fallback must be 'switching', got {self.fallback!r}")
+        if self.disturbance_model not in ("curvature", "output"):
+            errors.append(f"disturbance_model must be curvature or output, got "
+                          f"{self.disturbance_model!r}")
+        if self.length_source not in ("observed", "executor"):
+            errors.append(f"length_source must be observed or executor, got "
+                          f"{self.length_source!r}")
         return errors
 
     def weights(self) -> MpcWeights:
@@ -115,10 +135,14 @@ ALIGN_MARGIN_M = 0.2e-3
 LIMIT_SLACK_M = 1e-9
 
 
-def check_move(move_m, x0_m, limits) -> str:
-    """Why the increments ``move_m = (du_l, du_d)`` from state ``x0_m`` break ``limits`` ("" if not)."""
+def check_move(move_m, x0_m, limits, catheter_length_m: float | None = None) -> str:
+    """Why the increments ``move_m = (du_l, du_d)`` from state ``x0_m`` break ``limits`` ("" if not).
+
+    ``catheter_length_m``: the executor's catheter length estimate the range applies to (default
+    the state's ``l``)."""
     du_l, du_d = (float(v) for v in np.asarray(move_m, float).ravel()[:2])
-    l, d = float(x0_m[0]), float(x0_m[1])
+    l = float(x0_m[0]) if catheter_length_m is None else float(catheter_length_m)
+    d = float(x0_m[1])
     if not (math.isfinite(du_l) and math.isfinite(du_d)):
         return f"non-finite move ({du_l}, {du_d})"
     eps = LIMIT_SLACK_M
@@ -135,6 +159,12 @@ def check_move(move_m, x0_m, limits) -> str:
     if not lo - eps <= l + du_l <= hi + eps:
         return f"catheter to {(l + du_l) * 1e3:.4g} mm outside [{lo * 1e3:.4g}, {hi * 1e3:.4g}] mm"
     return ""
+
+
+#: Bounds of the growth-efficiency estimate (growth per commanded insertion) and the smallest
+#: executed insertion (m) a sample of it is taken from.
+EFFICIENCY_RANGE = (0.05, 1.5)
+EFFICIENCY_MIN_MOVE_M = 0.2e-3
 
 
 class MpcController:
@@ -155,9 +185,14 @@ class MpcController:
         Regularisation of the prediction model near the retracted start.
     """
 
-    log_fields = ("solver", "status", "success", "iterations", "solve_wall_ms", "cost", "slack_mm",
-                  "violation_mm", "retried", "fallback_reason", "disturbance_x_mm", "disturbance_y_mm",
-                  "lead_drift", "l_m", "d_m", "pressure_pa", "move_insert_mm", "move_tendon_mm")
+    #: trajectories are followed as paths (the runner's path mode, ``Reference.followed_as_path``)
+    follows_paths = True
+
+    log_fields = ("solver", "status", "success", "iterations", "solve_wall_ms", "solve_cpu_ms",
+                  "cost", "slack_mm", "violation_mm", "retried", "fallback_reason",
+                  "disturbance_x_mm", "disturbance_y_mm", "disturbance_kappa_per_m",
+                  "eta_grow", "eta_retract", "lead_drift", "l_m", "l_exec_m", "d_m",
+                  "pressure_pa", "move_insert_mm", "move_tendon_mm")
 
     def __init__(self, model: ControlModel, settings: MpcSettings | None = None, *,
                  name: str = "mpc", timer: Callable[[], float] = time.perf_counter,
@@ -176,11 +211,19 @@ class MpcController:
                                      tendon_phase=s.tendon_phase), name=f"{name}-fallback")
         self.limits = None
         self.bounds: MpcBounds | None = None
+        self.weights = s.weights()
+        self.params = np.asarray(model.values, float)
         self.disturbance_ = np.zeros(2)
+        self.curvature_disturbance_ = 0.0
+        self.efficiency_ = {"grow": 1.0, "retract": 1.0}
         self.lead_drift_ = 0.0
         self.fallbacks_ = 0
         self._seen = False
-        self._last = None    # (lead, l) after the last grow command, for the drift estimate
+        self._last = None       # (lead, l_exec) after the last grow command, for the drift
+        self._moved = None      # ("grow" | "align" | "other", executed insertion) of the last cycle
+        self._l_hat = None      # the catheter length estimate of the last cycle [m]
+        self._l_obs = None      # the observed length of the last cycle (None: not observed)
+        self._length_offset = 0.0
 
     def describe(self) -> dict:
         return {"name": self.name, "settings": self.settings.to_dict(),
@@ -192,8 +235,15 @@ class MpcController:
         self.fallback.reset(report, limits)
         self.problem.reset()
         self.disturbance_ = np.zeros(2)
+        self.curvature_disturbance_ = 0.0
         self._seen = False
         self._last = None
+        self._moved = None
+        self._l_hat = None
+        self._l_obs = None
+        self._length_offset = 0.0
+        # the growth efficiency and the lead drift are properties of the robot, not of a target:
+        # they are kept from one target to the next
 
     # ------------------------------------------------------------------ one cycle
     def _pressure(self, report) -> float:
@@ -202,87 +252,176 @@ class MpcController:
             return float(p_abs) - P_ATM_PA
         return float(self.model.pressure_pa)
 
-    def _state(self, report, lead: float) -> np.ndarray:
-        lim = self.limits
-        l = min(max(float(report.catheter_length_m), lim.catheter_length_range_m[0]),
-                lim.catheter_length_range_m[1])
-        d = min(max(float(report.tendon_travel_m), lim.tendon_range_m[0]), lim.tendon_range_m[1])
-        return np.array([l, d, lead if math.isfinite(lead) else 0.0])
+    def _exec_length(self, report) -> float:
+        lo, hi = self.limits.catheter_length_range_m
+        return min(max(float(report.catheter_length_m), lo), hi)
 
-    def _update_drift(self, lead: float, l: float) -> None:
-        """Lead change per metre of growth over the last grow cycle (filtered, bounded)."""
+    def _length(self, observation, report) -> tuple[float, float]:
+        """``(l, kappa_obs)``: the catheter length the prediction starts from, and the curvature
+        of the observed tip (NaN when not observed).
+
+        ``length_source: observed``: the executor's estimate counts servo travel, and the
+        everted length lags it (insertion drag, creep; 33 mm short at 90 mm on the sim rig's
+        twin); the arc length of the observed tip (inverse CC) measures it. Between two
+        observations the length is predicted by the last executed insertion times the growth
+        efficiency, and blended with the observation by ``length_gain``; each grow cycle's
+        observed growth over its executed insertion is a sample of the efficiency (grow and
+        retract apart, filtered by ``efficiency_gain``)."""
+        s = self.settings
+        l_exec = self._exec_length(report)
+        kind, moved = self._moved if self._moved is not None else ("other", 0.0)
+        eta = self.efficiency_["grow" if moved >= 0 else "retract"]
+        l_pred = None
+        if self._l_hat is not None and kind == "grow":
+            l_pred = self._l_hat + eta * moved
+        elif self._l_hat is not None and kind == "other":
+            l_pred = self._l_hat
+        kappa_obs = float("nan")
+        if s.length_source == "executor":
+            return l_exec, self._observed_curvature(observation)
+        if observation.valid and np.all(np.isfinite(observation.catheter_tip[:2])):
+            tip = np.asarray(observation.catheter_tip, float)
+            l_obs, kappa_obs = cc_config(float(tip[0]), float(tip[1]))
+            if (kind == "grow" and self._l_obs is not None and s.efficiency_gain > 0
+                    and abs(moved) >= EFFICIENCY_MIN_MOVE_M):
+                which = "grow" if moved > 0 else "retract"
+                sample = float(np.clip((l_obs - self._l_obs) / moved, *EFFICIENCY_RANGE))
+                self.efficiency_[which] += s.efficiency_gain * (sample - self.efficiency_[which])
+            l = l_obs if l_pred is None else l_pred + s.length_gain * (l_obs - l_pred)
+            self._l_obs = l_obs
+        else:
+            l = l_pred if l_pred is not None else l_exec + self._length_offset
+            self._l_obs = None
+        lo, hi = self.limits.catheter_length_range_m
+        l = min(max(l, lo), hi)
+        self._length_offset = l - l_exec
+        self._l_hat = l
+        return l, kappa_obs
+
+    @staticmethod
+    def _observed_curvature(observation) -> float:
+        if observation.valid and np.all(np.isfinite(observation.catheter_tip[:2])):
+            tip = np.asarray(observation.catheter_tip, float)
+            return cc_config(float(tip[0]), float(tip[1]))[1]
+        return float("nan")
+
+    def _update_drift(self, lead: float, l_exec: float) -> None:
+        """Lead change per metre of commanded growth over the last grow cycle (filtered, bounded)."""
         if self._last is not None and math.isfinite(lead):
             lead0, l0 = self._last
-            grown = l - l0
+            grown = l_exec - l0
             if abs(grown) > 0.2e-3 and math.isfinite(lead0):
                 rate = (lead - lead0) / grown
                 self.lead_drift_ += 0.3 * (float(np.clip(rate, -0.5, 0.5)) - self.lead_drift_)
         self._last = None
 
+    def _remember(self, command: Command, report_before) -> None:
+        """What the command will move (the executed insertion is read from the next report)."""
+        self._moved = (command.mode if command.mode in ("grow", "align") else "other",
+                       float(command.insert_m))
+
     def step(self, observation, target: Target, report) -> Decision:
         if self.limits is None:
             raise ControlError(f"{self.name}: step() before reset(report, limits)")
         s, lim = self.settings, self.limits
+        if self._moved is not None and getattr(report, "executed", None) is not None:
+            # the insertion the executor really made (it may clip)
+            self._moved = (self._moved[0], float(report.executed.insert_m))
         lead = catheter_lead(observation)
-        x0 = self._state(report, lead)
-        self._update_drift(lead, x0[0])
+        l_exec = self._exec_length(report)
+        l, kappa_obs = self._length(observation, report)
+        d = min(max(float(report.tendon_travel_m), lim.tendon_range_m[0]), lim.tendon_range_m[1])
+        x0 = np.array([l, d, lead if math.isfinite(lead) else 0.0])
+        self._update_drift(lead, l_exec)
         P = self._pressure(report)
-        params = self.model.values
-        info: dict[str, Any] = {"solver": s.solver, "l_m": x0[0], "d_m": x0[1], "pressure_pa": P,
-                                "fallback_reason": ""}
+        params = self.params
+        info: dict[str, Any] = {"solver": s.solver, "l_m": x0[0], "l_exec_m": l_exec,
+                                "d_m": x0[1], "pressure_pa": P, "fallback_reason": ""}
 
         distance = observation.tip_distance_m
         # align before the next growth cycle would carry the lead past the threshold: the lead
         # constraint of the problem would otherwise hold the growth at the threshold's edge
-        # (seen on the sim rig: 5.996 mm of a 6 mm threshold, growth stopped, never aligned)
-        margin = abs(self.lead_drift_) * lim.insert_per_cycle_m + ALIGN_MARGIN_M
+        # (seen on the sim rig: 5.996 mm of a 6 mm threshold, growth stopped, never aligned).
+        # Not in the final approach: there the growth left is small, and an alignment (a 3.5 mm
+        # catheter-only move) threw a tip 0.05 mm from its target 3 mm off (sim rig, grid)
+        error = (float(np.hypot(*(np.asarray(observation.catheter_tip, float)[:2]
+                                  - np.asarray(target.position, float)[:2])))
+                 if observation.valid else math.inf)
+        margin = (abs(self.lead_drift_) * lim.insert_per_cycle_m + ALIGN_MARGIN_M
+                  if error > s.early_align_beyond else 0.0)
         if (math.isfinite(distance) and math.isfinite(lead)
                 and distance > s.align_threshold - margin):
             move = float(np.clip(-lead, -lim.align_per_cycle_m, lim.align_per_cycle_m))
             self.problem.reset()     # the plan no longer starts where the executor will be
-            return Decision(Command(mode="align", insert_m=move), "align", None, info)
+            command = Command(mode="align", insert_m=move)
+            self._remember(command, report)
+            # an alignment changes the lead, which changes the bending the model does not see
+            # (the sheath stiffens what it covers): the next observation starts the
+            # disturbance estimates afresh instead of being averaged with the stale ones
+            self._seen = False
+            return Decision(command, "align", None, info)
 
         if observation.valid:
-            tip_model = self.prediction.predict_tip(x0, P, params)
+            if s.disturbance_model == "curvature" and math.isfinite(kappa_obs):
+                raw_k = kappa_obs - float(self.prediction.curvature(x0, P, params))
+                if not self._seen:
+                    self.curvature_disturbance_ = raw_k
+                else:
+                    self.curvature_disturbance_ += s.disturbance_gain * (
+                        raw_k - self.curvature_disturbance_)
+            tip_model = np.asarray(self.prediction.tip_disturbed(
+                x0, P, params, self.curvature_disturbance_)).ravel()
             raw = np.asarray(observation.catheter_tip, float)[:2] - tip_model
             if not self._seen:
                 self.disturbance_ = raw
-                self._seen = True
             else:
                 self.disturbance_ = self.disturbance_ + s.disturbance_gain * (raw - self.disturbance_)
-        w = self.disturbance_
+            self._seen = True
+        w, w_k = self.disturbance_, self.curvature_disturbance_
         info.update(disturbance_x_mm=1e3 * w[0], disturbance_y_mm=1e3 * w[1],
-                    lead_drift=self.lead_drift_)
+                    disturbance_kappa_per_m=w_k, lead_drift=self.lead_drift_,
+                    eta_grow=self.efficiency_["grow"], eta_retract=self.efficiency_["retract"])
 
-        targets = [np.asarray(target.position, float)[:2]]
+        position = np.asarray(target.position, float)[:2]
+        targets = [position]
         if target.preview is not None:
             targets += [np.asarray(pt, float)[:2] for pt in target.preview]
+        # the growth efficiency of the direction the catheter must move to reach the target
+        l_target = cc_config(float(position[0]), float(position[1]))[0]
+        eta = self.efficiency_["grow" if l_target >= l else "retract"]
         ref_model, ramp_states = ramp_reference(self.prediction, x0, np.array(targets) - w,
                                                 horizon=s.horizon, pressure_pa=P,
                                                 model_params=params, bounds=self.bounds,
-                                                return_states=True)
+                                                return_states=True, curvature_offset=w_k,
+                                                eta=eta)
         reference = ref_model + w
+        travel = float(report.insert_travel_m)
         p = self.problem.parameters(disturbance_m=w, reference_m=reference, pressure_pa=P,
                                     model_params=params, rho=self.lead_drift_,
-                                    weights=s.weights(),
-                                    travel_offset_m=float(report.insert_travel_m) - x0[0])
-        bounds = self.problem.bounds(self.bounds, x0)
+                                    weights=self.weights, travel_offset_m=travel - l / eta,
+                                    curvature_disturbance=w_k, eta=eta)
+        bounds = self.problem.bounds(self.bounds, x0, estimate_offset_m=travel - l_exec)
+        c0 = time.process_time()
         sol = self.problem.solve(p, bounds, guess_states=ramp_states, timer=self.timer)
         retried = False
         if not sol.success:
-            # once more from the ramp (feasible by construction) instead of the shifted plan: a
-            # failed QP of the warm start is the common failure, and the cold start rarely fails
+            # once more from the ramp (feasible by construction) instead of the shifted plan, by
+            # the interior-point QP solver: what failed was nearly always qrqp on a degenerate QP
+            # (a "converged" step outside the bounds), which the same QP solver repeats from any
+            # start (5 % of the cycles fell back to switching that way)
             self.problem.reset()
             first = sol
-            sol = self.problem.solve(p, bounds, guess_states=ramp_states, timer=self.timer)
+            sol = self.problem.solve(p, bounds, guess_states=ramp_states, timer=self.timer,
+                                     robust=True)
             sol = dataclasses.replace(sol, solve_s=first.solve_s + sol.solve_s,
                                       iterations=first.iterations + sol.iterations)
             retried = True
         info.update(status=sol.status, success=sol.success, iterations=sol.iterations,
-                    solve_wall_ms=1e3 * sol.solve_s, cost=sol.cost, slack_mm=1e3 * sol.slack_m,
+                    solve_wall_ms=1e3 * sol.solve_s, solve_cpu_ms=1e3 * (time.process_time() - c0),
+                    cost=sol.cost, slack_mm=1e3 * sol.slack_m,
                     violation_mm=sol.violation_mm, retried=retried)
 
-        reason = self._rejection(sol, x0)
+        reason = self._rejection(sol, x0, l_exec)
         if reason:
             return self._fall_back(observation, target, report, info, reason)
         du_l, du_d = (float(v) for v in sol.first_move)
@@ -294,22 +433,23 @@ class MpcController:
         if du_l != 0.0:
             command = Command(mode="grow", insert_m=du_l, tendon_m=du_d,
                               tendon_phase=s.tendon_phase)
-            self._last = (lead, x0[0])
+            self._last = (lead, l_exec)
         elif du_d != 0.0:
             command = Command(mode="steer", tendon_m=du_d)
         else:
             command = Command()
+        self._remember(command, report)
         predicted = np.append(sol.predicted_tips_m[1], 0.0)
         return Decision(command, "mpc" if not command.mode == "hold" else "hold", predicted, info)
 
-    def _rejection(self, sol: MpcSolution, x0: np.ndarray) -> str:
+    def _rejection(self, sol: MpcSolution, x0: np.ndarray, l_exec: float) -> str:
         """Why this solve must not become a command ("" if it may)."""
         if not sol.success:
             return f"solver: {sol.status}"
         if sol.solve_s > self.settings.deadline:
             return (f"late: {sol.solve_s * 1e3:.3g} ms > deadline "
                     f"{self.settings.deadline * 1e3:.3g} ms")
-        why = check_move(sol.first_move, x0, self.limits)
+        why = check_move(sol.first_move, x0, self.limits, catheter_length_m=l_exec)
         return f"limits: {why}" if why else ""
 
     def _fall_back(self, observation, target, report, info, reason) -> Decision:
@@ -320,7 +460,8 @@ class MpcController:
         c = decision.command
         info.update(move_insert_mm=1e3 * c.insert_m, move_tendon_mm=1e3 * c.tendon_m)
         if c.mode == "grow":
-            self._last = (catheter_lead(observation), float(report.catheter_length_m))
+            self._last = (catheter_lead(observation), self._exec_length(report))
+        self._remember(c, report)
         return Decision(c, f"fallback-{decision.mode}", decision.predicted_tip,
                         {**decision.info, **info})
 

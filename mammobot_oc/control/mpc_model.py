@@ -9,10 +9,13 @@ State ``x = (l, d, delta_s)``:
   catheter tip is ahead).
 
 Input ``u = (du_l, du_d)``: the per-cycle insertion and tendon increments [m] (``Command.insert_m``,
-``Command.tendon_m``). A grow cycle moves catheter and sheath in tandem, so the lead changes only by
-the drift the duty cycle leaves per metre of growth, ``rho`` (estimated on line, 0 by default)::
+``Command.tendon_m``). A commanded insertion grows the catheter by the fraction ``eta`` of it (the
+growth efficiency: insertion drag, roller creep and sheath slip make the everted length lag the
+servo travel; estimated on line by the controller, 1 by default). A grow cycle moves catheter and
+sheath in tandem, so the lead changes only by the drift the duty cycle leaves per metre of
+commanded insertion, ``rho`` (estimated on line, 0 by default)::
 
-    l+ = l + du_l,   d+ = d + du_d,   delta_s+ = delta_s + rho du_l
+    l+ = l + eta du_l,   d+ = d + du_d,   delta_s+ = delta_s + rho du_l
 
 The output is the tip ``(x, y)`` [m] of the CC arc of length ``l`` whose curvature an identified
 mechanics (or kinematics) model predicts from ``(l, l_t0, P[, delta_s])`` at the gauge pressure ``P``
@@ -105,8 +108,10 @@ class PredictionModel:
         Tendon lever arm [m] for the pull fraction ``e_max`` (default the model's ``r_c``, as the
         paper's models use).
 
-    Functions (all SI): ``step(x, u, rho) -> x_next``; ``curvature(x, P, params) -> kappa``;
-    ``tip(x, P, params) -> tip`` (2,) = (lateral x, insertion y); ``effective_pull(l, d) -> d_eff``.
+    Functions (all SI): ``step(x, u, rho, eta) -> x_next``; ``curvature(x, P, params) -> kappa``;
+    ``tip(x, P, params) -> tip`` (2,) = (lateral x, insertion y); ``tip_disturbed(x, P, params,
+    dkappa)``: the tip of the arc whose curvature is the model's plus ``dkappa`` (the controller's
+    curvature-disturbance estimate); ``effective_pull(l, d) -> d_eff``.
     """
 
     def __init__(self, model: Model, settings: PredictionSettings | None = None, *,
@@ -129,12 +134,18 @@ class PredictionModel:
         kappa = model.forward(*args)
         tip_x, tip_y, _ = cc_tip(ca.fmax(l, 0.0), kappa)
 
-        x_next = ca.vertcat(l + u[0], d + u[1], delta_s + rho * u[0])
-        self.step = ca.Function("mpc_step", [x, u, rho], [x_next], ["x", "u", "rho"], ["x_next"])
+        eta, dk = sym.sym("eta"), sym.sym("dkappa")
+        x_next = ca.vertcat(l + eta * u[0], d + u[1], delta_s + rho * u[0])
+        self.step = ca.Function("mpc_step", [x, u, rho, eta], [x_next], ["x", "u", "rho", "eta"],
+                                ["x_next"])
         self.curvature = ca.Function("mpc_curvature", [x, P, p], [kappa],
                                      ["x", "P", "params"], ["kappa"])
         self.tip = ca.Function("mpc_tip", [x, P, p], [ca.vertcat(tip_x, tip_y)],
                                ["x", "P", "params"], ["tip"])
+        tip_dx, tip_dy, _ = cc_tip(ca.fmax(l, 0.0), kappa + dk)
+        self.tip_disturbed = ca.Function("mpc_tip_disturbed", [x, P, p, dk],
+                                         [ca.vertcat(tip_dx, tip_dy)],
+                                         ["x", "P", "params", "dkappa"], ["tip"])
         ls, ds = sym.sym("l"), sym.sym("d")
         self.effective_pull = ca.Function("mpc_effective_pull", [ls, ds],
                                           [self._regularised(ls, ds)[1]], ["l", "d"], ["d_eff"])
@@ -169,9 +180,9 @@ class PredictionModel:
         return np.asarray(self.tip(np.asarray(x, float), float(P),
                                    self.params_vector(params))).ravel()
 
-    def simulate(self, x0, inputs, rho: float = 0.0) -> np.ndarray:
+    def simulate(self, x0, inputs, rho: float = 0.0, eta: float = 1.0) -> np.ndarray:
         """States over a sequence of inputs ``(N, 2)``: an array ``(N + 1, 3)`` starting at ``x0``."""
         xs = [np.asarray(x0, float).ravel()]
         for u in np.atleast_2d(np.asarray(inputs, float)):
-            xs.append(np.asarray(self.step(xs[-1], u, rho)).ravel())
+            xs.append(np.asarray(self.step(xs[-1], u, rho, eta)).ravel())
         return np.array(xs)

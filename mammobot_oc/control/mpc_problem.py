@@ -111,11 +111,23 @@ class MpcSolution:
     violation_mm: float                # largest bound or constraint violation of the plan [mm]
     inputs_m: np.ndarray               # (N, 2) planned increments [m]
     states: np.ndarray                 # (N + 1, 3) planned states [m]
-    predicted_tips_m: np.ndarray       # (N + 1, 2) planned tips incl. the disturbance [m]
+    #: ``(w, p) -> tips [mm]``: the planned tips are evaluated when first asked for (a CasADi
+    #: call is tens of microseconds, and most cycles never look at them)
+    tips_function: object = dataclasses.field(default=None, repr=False, compare=False)
+    plan: tuple = dataclasses.field(default=(), repr=False, compare=False)
 
     @property
     def first_move(self) -> np.ndarray:
         return self.inputs_m[0]
+
+    @property
+    def predicted_tips_m(self) -> np.ndarray:
+        """``(N + 1, 2)`` planned tips including the disturbance [m]."""
+        cached = self.__dict__.get("_tips")
+        if cached is None:
+            cached = np.asarray(self.tips_function(*self.plan)).T / MM
+            object.__setattr__(self, "_tips", cached)
+        return cached
 
     def to_dict(self) -> dict:
         return {"solver": self.solver, "success": self.success, "status": self.status,
@@ -182,6 +194,14 @@ class MpcProblem:
         self.n_params = prediction.n_params
         self._build_nlp()
         self.n_w = self._w.numel()
+        self._xi, self._vi = self._make_index()
+        self._xi_flat = self._xi.ravel()
+        self._x0_index = self._xi[0]
+        self._move_index = self._vi[:, :NU].ravel()
+        self._shift_src = np.concatenate([self._xi[1:].ravel(), self._xi[N],
+                                          self._vi[1:].ravel()])
+        self._shift_dst = np.concatenate([self._xi[:N].ravel(), self._xi[N],
+                                          self._vi[:N - 1].ravel()])
         options = dict(solver_options or {})
         key = _problem_key(prediction, N, solver, self.jit, {**options, "max_iter": max_iter})
         self.key = key
@@ -189,6 +209,25 @@ class MpcProblem:
             _SOLVER_CACHE[key] = self._make_solver(options)
         self.solver = _SOLVER_CACHE[key]
         self._warm: dict | None = None
+        self._robust: ca.Function | None = None
+
+    @property
+    def robust_solver(self) -> ca.Function:
+        """The same problem with the interior-point QP solver hpipm (sqpmethod and rti only;
+        built when first needed, never compiled). qrqp, the fast active-set default, now and
+        then stops on a degenerate QP of this problem with a step outside the bounds while
+        reporting convergence (|pr| 1.1 mm); hpipm solves the same QP (measured on the failing
+        cases of the sim rig), at about twice qrqp's time, so it is the retry, not the default."""
+        if self._robust is None:
+            if self.solver_name not in ("sqpmethod", "rti"):
+                self._robust = self.solver
+            else:
+                key = self.key + "-hpipm"
+                if key not in _SOLVER_CACHE:
+                    _SOLVER_CACHE[key] = self._make_solver(
+                        {"qpsol": "hpipm", "qpsol_options": {"error_on_fail": False}}, jit=False)
+                self._robust = _SOLVER_CACHE[key]
+        return self._robust
 
     # ------------------------------------------------------------------ NLP
     def _build_nlp(self):
@@ -203,23 +242,26 @@ class MpcProblem:
         mp = sym.sym("model_params", self.n_params)
         rho = sym.sym("rho")
         wts = sym.sym("weights", 6)
-        travel_offset = sym.sym("travel_offset")  # mm: insertion travel minus catheter length
-        p = ca.vertcat(w_y, ca.vec(ref), P, mp, rho, wts, travel_offset)
+        travel_offset = sym.sym("travel_offset")  # mm: insertion travel minus l / eta
+        w_k = sym.sym("w_k")                      # 1/m: curvature disturbance
+        eta = sym.sym("eta")                      # growth per commanded insertion
+        p = ca.vertcat(w_y, ca.vec(ref), P, mp, rho, wts, travel_offset, w_k, eta)
         q, q_n, r_l, r_d, c1, c2 = (wts[i] for i in range(6))
 
         def tip_mm(x):
-            return MM * pm.tip(x / MM, P, mp) + w_y
+            return MM * pm.tip_disturbed(x / MM, P, mp, w_k) + w_y
 
         residuals, linear_cost, g = [], 0, []
         self._g_kinds: list[str] = []
         for k in range(N):
             x, v = xs[k], vs[k]
             # dynamics first in each stage (fatrop reads the stage structure from this order)
-            step = MM * pm.step(x / MM, v[:NU] / MM, rho)
+            step = MM * pm.step(x / MM, v[:NU] / MM, rho, eta)
             g.append(xs[k + 1] - step)
             self._g_kinds += ["eq"] * NX
             if k > 0:   # x_0 is fixed by its bounds (fatrop reads an equality on x_0 as a gap)
-                g.append(x[0] + travel_offset)
+                # the servo travel moves by the commanded insertion, l by eta of it
+                g.append(x[0] / eta + travel_offset)
                 self._g_kinds.append("travel")
             lead = x[2] + rho * v[0]
             g.append(ca.vertcat(lead - v[2], lead + v[2]))
@@ -228,7 +270,7 @@ class MpcProblem:
             residuals += [ca.sqrt(q) * e, ca.sqrt(r_l) * v[0], ca.sqrt(r_d) * v[1],
                           ca.sqrt(c2) * v[2]]
             linear_cost += c1 * v[2]
-        g.append(xs[N][0] + travel_offset)
+        g.append(xs[N][0] / eta + travel_offset)
         self._g_kinds.append("travel")
         residuals.append(ca.sqrt(q_n) * (tip_mm(xs[N]) - ref[:, N]))
 
@@ -244,7 +286,7 @@ class MpcProblem:
         self.n_g = g.numel()
         self._p_layout = {"w_y": 2, "ref": 2 * (N + 1), "P": 1,
                           "model_params": self.n_params, "rho": 1, "weights": 6,
-                          "travel_offset": 1}
+                          "travel_offset": 1, "w_k": 1, "eta": 1}
         # Gauss-Newton Hessian of the Lagrangian: 2 J_r' J_r (the cost is |r|^2), constraints linear
         lam_f, lam_g = sym.sym("lam_f"), sym.sym("lam_g", self.n_g)
         J = ca.jacobian(res, w)
@@ -263,11 +305,12 @@ class MpcProblem:
         # one call after each solve for both (each Python-to-CasADi call costs tens of us)
         self._post = ca.Function("post", [w, p], [g, self._tips(w, p)])
 
-    def _make_solver(self, extra: Mapping) -> ca.Function:
+    def _make_solver(self, extra: Mapping, jit: bool | None = None) -> ca.Function:
+        jit = self.jit if jit is None else jit
         nlp = {"x": self._w, "p": self._p, "f": self._f, "g": self._g}
         opts: dict = {"print_time": False,
                       "hess_lag": self._hess["triu" if self.solver_name == "ipopt" else "full"]}
-        if self.jit:
+        if jit:
             # CasADi writes the generated C and the objects into the working directory unless told
             # otherwise: keep them in a private folder (they are loaded, then not needed)
             folder = tempfile.mkdtemp(prefix="mammobot-oc-mpc-jit-")
@@ -297,11 +340,17 @@ class MpcProblem:
                          "print_iteration": False, "print_status": False,
                          "error_on_fail": False, "max_iter": 1 if name == "rti" else self.max_iter,
                          "tol_pr": 1e-8, "tol_du": 1e-8, "min_step_size": 1e-12})
+            if name == "rti":
+                # the full Gauss-Newton step, no line search: every constraint is linear, so the
+                # full step of one QP satisfies them all from any warm start, where a step cut
+                # by the line search leaves a shifted plan that broke a bound still outside it
+                # (most of the fallbacks of the first version: "plan violates a bound")
+                opts["max_iter_ls"] = 0
             plugin = "sqpmethod"
         opts.update(extra)
         here = os.getcwd()
         try:
-            if self.jit:
+            if jit:
                 os.chdir(folder)     # the generated C source is written to the working directory
             return ca.nlpsol(f"mpc_{name}_N{self.horizon}", plugin, nlp, opts)
         except RuntimeError as exc:
@@ -312,6 +361,9 @@ class MpcProblem:
 
     # ------------------------------------------------------------------ layout helpers
     def _index(self):
+        return self._xi, self._vi
+
+    def _make_index(self):
         N = self.horizon
         stride = NX + NV
         xi = np.array([[k * stride + j for j in range(NX)] for k in range(N)]
@@ -320,8 +372,16 @@ class MpcProblem:
         return xi, vi
 
     def parameters(self, *, disturbance_m, reference_m, pressure_pa, model_params,
-                   rho=0.0, weights: "MpcWeights" = None, travel_offset_m=0.0) -> np.ndarray:
-        """The parameter vector of one solve (SI in, scaled inside)."""
+                   rho=0.0, weights: "MpcWeights" = None, travel_offset_m=0.0,
+                   curvature_disturbance=0.0, eta=1.0) -> np.ndarray:
+        """The parameter vector of one solve (SI in, scaled inside).
+
+        ``disturbance_m``: output disturbance on the tip (2,) [m]; ``curvature_disturbance``
+        [1/m] added to the model's curvature; ``eta``: growth per commanded insertion;
+        ``travel_offset_m``: insertion servo travel minus ``l / eta`` at the measured state.
+        """
+        if not 0.0 < float(eta) < 10.0:
+            raise MpcError(f"MPC growth efficiency eta must be in (0, 10), got {eta!r}")
         N = self.horizon
         ref = np.asarray(reference_m, float)
         if ref.shape == (2,):
@@ -332,15 +392,18 @@ class MpcProblem:
         parts = [MM * np.asarray(disturbance_m, float).ravel(),
                  (MM * ref.T).ravel(order="F"), [float(pressure_pa)],
                  self.prediction.params_vector(model_params), [float(rho)], weights.vector(),
-                 [MM * float(travel_offset_m)]]
+                 [MM * float(travel_offset_m)], [float(curvature_disturbance)], [float(eta)]]
         p = np.concatenate([np.asarray(a, float).ravel() for a in parts])
         if not np.all(np.isfinite(p)):
             raise MpcError("MPC parameters contain a non-finite value (state, disturbance, "
                            "reference, pressure or model parameters)")
         return p
 
-    def bounds(self, b: MpcBounds, x0_m):
-        """Simple bounds on w (``x_0`` fixed at the measured state) and on g, from the limits."""
+    def bounds(self, b: MpcBounds, x0_m, estimate_offset_m: float = 0.0):
+        """Simple bounds on w (``x_0`` fixed at the measured state) and on g, from the limits.
+
+        ``estimate_offset_m``: the insertion servo travel minus the executor's catheter length
+        estimate; the servo-travel constraint then also keeps that estimate within its range."""
         N = self.horizon
         xi, vi = self._index()
         lbw = np.full(self.n_w, -np.inf)
@@ -358,6 +421,8 @@ class MpcProblem:
         ubg = np.zeros(self.n_g)
         thr = MM * b.align_threshold_m
         lo_t, hi_t = (MM * v for v in b.insert_travel_range_m)
+        lo_t = max(lo_t, MM * (b.catheter_length_range_m[0] + estimate_offset_m))
+        hi_t = min(hi_t, MM * (b.catheter_length_range_m[1] + estimate_offset_m))
         for i, kind in enumerate(self._g_kinds):
             if kind == "travel":
                 lbg[i], ubg[i] = lo_t, hi_t
@@ -377,23 +442,34 @@ class MpcProblem:
 
     def shift(self, w: np.ndarray, x0_m) -> np.ndarray:
         """The previous solution shifted one cycle (last move repeated as zero), re-anchored at x0."""
-        xi, vi = self._index()
-        out = np.array(w, float)
-        N = self.horizon
-        out[xi[:N].ravel()] = w[xi[1:].ravel()]
-        out[xi[N]] = w[xi[N]]
-        out[vi[:N - 1].ravel()] = w[vi[1:].ravel()]
-        out[vi[N - 1]] = 0.0
+        xi, vi = self._xi, self._vi
+        out = np.empty(self.n_w)
+        out[self._shift_dst] = np.asarray(w, float)[self._shift_src]
+        out[vi[-1]] = 0.0
         shift_by = MM * np.asarray(x0_m, float) - out[xi[0]]
-        out[xi.ravel()] += np.tile(shift_by, N + 1)   # re-anchor the plan on the measured state
+        out[self._xi_flat] += np.tile(shift_by, self.horizon + 1)   # re-anchor on the measured state
         return out
 
     def violation(self, w: np.ndarray, p: np.ndarray, bounds: tuple, g=None) -> float:
         """Largest violation [mm] of the plan ``w`` against the bounds and constraints."""
         lbw, ubw, lbg, ubg = bounds
         g = np.asarray(self._g_fn(w, p)).ravel() if g is None else g
-        parts = [lbw - w, w - ubw, lbg - g, g - ubg]
-        return float(max(0.0, *(np.max(v) for v in parts)))
+        return max(0.0, float((lbw - w).max()), float((w - ubw).max()),
+                   float((lbg - g).max()), float((g - ubg).max()))
+
+    def where_violated(self, w: np.ndarray, bounds: tuple, g: np.ndarray) -> str:
+        """The bound or constraint a plan violates most, named (for the log)."""
+        lbw, ubw, lbg, ubg = bounds
+        vw = np.maximum(lbw - w, w - ubw)
+        vg = np.maximum(lbg - g, g - ubg)
+        if vw.max() >= vg.max():
+            i = int(vw.argmax())
+            stage, j = divmod(i, NX + NV)
+            name = (("l", "d", "delta_s") + ("du_l", "du_d", "slack"))[j]
+            return f"{name} at stage {stage}"
+        i = int(vg.argmax())
+        stage = sum(1 for k in self._g_kinds[:i] if k == "eq") // NX
+        return f"{self._g_kinds[i]} near stage {stage}"
 
     def reset(self) -> None:
         """Forget the warm start (a new target from the retracted start)."""
@@ -401,34 +477,38 @@ class MpcProblem:
 
     # ------------------------------------------------------------------ solve
     def solve(self, p: np.ndarray, bounds: tuple, *, shift: bool = True, guess_states=None,
-              timer=time.perf_counter) -> MpcSolution:
+              timer=time.perf_counter, robust: bool = False) -> MpcSolution:
         """Solve once (``p`` from :meth:`parameters`, ``bounds`` from :meth:`bounds`), warm-started
         from the previous solution, shifted by one cycle (``shift=False`` to iterate again on the
         same cycle, as repeated real-time iterations do). ``timer`` measures the solve (injectable
         for tests). ``guess_states`` ``(N + 1, 3)`` [m] is the cold start when there is no previous
-        solution (default: hold the measured state)."""
+        solution (default: hold the measured state). ``robust``: solve with
+        :attr:`robust_solver` (the retry after a failed solve)."""
+        solver = self.robust_solver if robust else self.solver
         lbw, ubw, lbg, ubg = bounds
-        xi, vi = self._index()
-        x0_m = lbw[xi[0]] / MM
+        xi, vi = self._xi, self._vi
+        x0_m = lbw[self._x0_index] / MM
         if self._warm is None:
             w0, lam_x0, lam_g0 = self.initial_guess(x0_m), np.zeros(self.n_w), np.zeros(self.n_g)
             if guess_states is not None:
                 states = MM * np.asarray(guess_states, float)
-                w0[xi.ravel()] = states.ravel()
-                w0[vi[:, :NU].ravel()] = np.diff(states[:, :NU], axis=0).ravel()
+                w0[self._xi_flat] = states.ravel()
+                w0[self._move_index] = np.diff(states[:, :NU], axis=0).ravel()
         else:
             w0 = self.shift(self._warm["x"], x0_m) if shift else np.array(self._warm["x"])
             lam_x0, lam_g0 = self._warm["lam_x"], self._warm["lam_g"]
         w0 = np.clip(w0, lbw, ubw)
         t0 = timer()
         try:
-            out = self.solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg, lam_x0=lam_x0,
-                              lam_g0=lam_g0)
+            # positional call (x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0) -> (x, f, g, lam_x,
+            # lam_g, lam_p): no dictionaries built per call
+            res = solver(w0, p, lbw, ubw, lbg, ubg, lam_x0, lam_g0)
+            out = dict(zip(("x", "f", "g", "lam_x", "lam_g"), res))
             failed = None
         except RuntimeError as exc:
             out, failed = None, str(exc).splitlines()[-1] if str(exc) else "solver error"
         solve_s = timer() - t0
-        stats = self.solver.stats()
+        stats = solver.stats()
         status = str(stats.get("return_status", "unknown")) if failed is None else failed
         iterations = int(stats.get("iter_count", -1) if stats.get("iter_count") is not None else -1)
         success = failed is None and (bool(stats.get("success", False))
@@ -438,28 +518,27 @@ class MpcProblem:
             w = w0
             cost = float("nan")
         else:
-            w = np.asarray(out["x"]).ravel()
+            w = out["x"].full().ravel()
             cost = float(out["f"])
             if np.all(np.isfinite(w)):
-                self._warm = {"x": w, "lam_x": np.asarray(out["lam_x"]).ravel(),
-                              "lam_g": np.asarray(out["lam_g"]).ravel()}
+                self._warm = {"x": w, "lam_x": out["lam_x"].full().ravel(),
+                              "lam_g": out["lam_g"].full().ravel()}
             else:
                 success, status = False, "non-finite solution"
-        g, tips_mm = self._post(w, p)
-        g = np.asarray(g).ravel()
-        if out is not None:
-            violation = self.violation(w, p, bounds, g)
+            # the constraints at the solution are the solver's own output "g"
+            violation = self.violation(w, p, bounds, out["g"].full().ravel())
             if success and not violation <= FEASIBILITY_TOL_MM:
                 success = False
-                status = f"{status}, but its plan violates a bound by {violation:.3g} mm"
+                status = (f"{status}, but its plan violates a bound by {violation:.3g} mm "
+                          f"({self.where_violated(w, bounds, out['g'].full().ravel())})")
         states = w[xi] / MM
         inputs = w[vi] / MM
-        tips = np.asarray(tips_mm).T / MM
         return MpcSolution(solver=self.solver_name, success=success, status=status,
                            iterations=iterations, solve_s=solve_s, cost=cost,
                            violation_mm=violation,
-                           slack_m=float(np.max(inputs[:, 2])) if inputs.size else 0.0,
-                           inputs_m=inputs[:, :NU], states=states, predicted_tips_m=tips)
+                           slack_m=float(inputs[:, 2].max()) if inputs.size else 0.0,
+                           inputs_m=inputs[:, :NU], states=states, tips_function=self._tips,
+                           plan=(w, p))
 
 
 _CC_INVERSE = None
@@ -467,8 +546,10 @@ _CC_INVERSE = None
 
 def target_configuration(prediction: PredictionModel, target_m, *, pressure_pa: float,
                          model_params, bounds: MpcBounds, fallback_d: float = 0.0,
-                         delta_s_m: float = 0.0) -> tuple[float, float]:
-    """``(l*, d*)`` [m] of a tip: inverse CC (eq. 17, consistent) and the model's inverse."""
+                         delta_s_m: float = 0.0,
+                         curvature_offset: float = 0.0) -> tuple[float, float]:
+    """``(l*, d*)`` [m] of a tip: inverse CC (eq. 17, consistent) and the model's inverse at the
+    curvature the model must give, ``kappa* - curvature_offset`` (the disturbance estimate)."""
     global _CC_INVERSE
     from ..models import cc_inverse_function
     if _CC_INVERSE is None:
@@ -483,7 +564,8 @@ def target_configuration(prediction: PredictionModel, target_m, *, pressure_pa: 
     model = prediction.model
     extra = [delta_s_m] if model.has_delta_s else []
     try:
-        l_t0 = float(model.inverse(kappa_star, max(l_star, 1e-4), pressure_pa, *extra, p))
+        l_t0 = float(model.inverse(kappa_star - curvature_offset, max(l_star, 1e-4), pressure_pa,
+                                   *extra, p))
         d_star = l_star - l_t0 if np.isfinite(l_t0) else fallback_d
     except RuntimeError:
         d_star = fallback_d
@@ -492,7 +574,8 @@ def target_configuration(prediction: PredictionModel, target_m, *, pressure_pa: 
 
 def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int,
                    pressure_pa: float, model_params, bounds: MpcBounds,
-                   return_states: bool = False):
+                   return_states: bool = False, curvature_offset: float = 0.0,
+                   eta: float = 1.0):
     """A reachable reference toward one target or through a previewed path: ``(N + 1, 2)`` [m].
 
     ``targets_m``: one tip ``(2,)`` or several ``(M, 2)`` (the target and the points after it).
@@ -508,6 +591,9 @@ def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int
 
     ``return_states=True`` also returns the ramp's states ``(N + 1, 3)``: within the per-cycle
     limits by construction, they are the cold start of a solve (:meth:`MpcProblem.solve`).
+    ``curvature_offset`` [1/m] and ``eta`` are the controller's estimates (curvature disturbance,
+    growth per commanded insertion): the configurations and tips are those of the corrected
+    model, and the catheter length moves at most ``eta`` times the per-cycle insertion.
     """
     N = horizon
     x0 = np.asarray(x0_m, float).ravel()
@@ -520,13 +606,14 @@ def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int
     for i, target in enumerate(targets):
         l_star, d_star = target_configuration(prediction, target, pressure_pa=pressure_pa,
                                               model_params=p, bounds=bounds,
-                                              fallback_d=float(start[1]))
+                                              fallback_d=float(start[1]),
+                                              curvature_offset=curvature_offset)
         end = np.array([l_star, d_star])
-        end_tip = np.asarray(prediction.tip(np.array([l_star, d_star, x0[2]]), pressure_pa,
-                                            p)).ravel()
+        end_tip = np.asarray(prediction.tip_disturbed(np.array([l_star, d_star, x0[2]]),
+                                                      pressure_pa, p, curvature_offset)).ravel()
         offset = target - end_tip
         delta = end - start
-        cycles = max(abs(delta[0]) / bounds.insert_per_cycle_m,
+        cycles = max(abs(delta[0]) / (eta * bounds.insert_per_cycle_m),
                      abs(delta[1]) / bounds.tendon_per_cycle_m, 1e-12)
         last = i == len(targets) - 1
         j = 0 if i == 0 else 1
@@ -543,7 +630,7 @@ def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int
             break
     configs = np.array(configs[:slots])
     full = np.column_stack([configs, np.full(slots, x0[2])])
-    tips = np.asarray(prediction.tip.map(slots)(full.T, pressure_pa,
-                                                np.tile(p.reshape(-1, 1), (1, slots)))).T
+    tips = np.asarray(prediction.tip_disturbed.map(slots)(
+        full.T, pressure_pa, np.tile(p.reshape(-1, 1), (1, slots)), curvature_offset)).T
     reference = tips + np.array(offsets[:slots])
     return (reference, full) if return_states else reference

@@ -89,14 +89,21 @@ class Reference:
     """Target points (N, 3) m and how to visit them.
 
     ``home_each``: start every target from the retracted robot (target positioning); else go on
-    from where the previous target left the robot (a trajectory as a series of target steps).
-    ``preview``: how many following points a :class:`Target` carries.
+    from where the previous target left the robot (a trajectory).
+    ``preview``: how many following points of the same path a :class:`Target` carries.
     ``groups``: optional label per point (e.g. a phantom branch); ``home`` before each new group
     unless ``home_groups`` is False (the reference then goes back on its own points, e.g. a
     retraction to a bifurcation).
     ``pass_tolerance``: optional per point, m: ``0`` for a target that must converge under the
     stop rules, ``> 0`` for a waypoint of a path, passed (stop reason ``passed``) as soon as one
     valid observation puts the tip within that planar distance of it.
+    ``path``: a trajectory (``home_each`` False) is *followed as a path* by a controller that
+    declares ``follows_paths = True`` (the MPC): it is reset once per path, not per point, sees the
+    points ahead in ``Target.preview``, and a point between the path's first and last is passed
+    without a stop or a dwell (stop reason ``passed``, see :func:`run`). A controller without
+    ``follows_paths`` (the switching controller) runs the same points as a series of target steps,
+    as the paper does. Either way every point gets one :class:`TargetOutcome`, so the metrics of
+    Tables III-IV are computed the same way (see :func:`run`).
     """
 
     points: np.ndarray
@@ -105,6 +112,7 @@ class Reference:
     groups: tuple[str, ...] | None = None
     home_groups: bool = True
     pass_tolerance: tuple[float, ...] | None = None
+    path: bool = True
 
     def __post_init__(self):
         p = np.asarray(self.points, float)
@@ -136,9 +144,15 @@ class Reference:
         return len(self.points)
 
     def target(self, i: int) -> Target:
-        preview = self.points[i + 1:i + 1 + self.preview] if self.preview else None
-        if preview is not None and len(preview) == 0:
-            preview = None
+        preview = None
+        if self.preview and not self.home_each:
+            end = i + 1
+            while end < min(len(self.points), i + 1 + self.preview) and not self.starts_from_home(end):
+                end += 1
+            preview = self.points[i + 1:end] if end > i + 1 else None
+        elif self.preview:
+            preview = self.points[i + 1:i + 1 + self.preview]
+            preview = preview if len(preview) else None
         return Target(self.points[i], preview, i)
 
     def starts_from_home(self, i: int) -> bool:
@@ -157,6 +171,15 @@ class Reference:
             self, points=self.points[:n],
             groups=None if self.groups is None else self.groups[:n],
             pass_tolerance=None if self.pass_tolerance is None else self.pass_tolerance[:n])
+
+    def ends_path(self, i: int) -> bool:
+        """Point ``i`` is the last of its path (the reference's last, or the next starts from home)."""
+        return i == len(self.points) - 1 or self.starts_from_home(i + 1)
+
+    def followed_as_path(self, controller) -> bool:
+        """Whether ``controller`` follows this reference as a path (see the class docstring)."""
+        return (self.path and not self.home_each
+                and bool(getattr(controller, "follows_paths", False)))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -365,6 +388,19 @@ def run(rig, controller, reference: Reference, *, log: str | Path | CycleLog | N
 
     ``log``: a path for ``cycles.csv`` (or an open :class:`CycleLog`; None: no file).
     ``on_cycle``: called with every row (the same mapping that is written).
+
+    A trajectory followed as a path (:meth:`Reference.followed_as_path`): the controller is reset
+    at the start of each path only. The path's first point (reached from the retracted robot) and
+    its last end as a target step does (``dwell`` observations within ``rules.tolerance``); a
+    point in between is *passed* at the first observation within the tolerance that is at or
+    beyond the point along the path (the projection of the tip minus the point on the direction
+    from the previous point is >= 0; within the tolerance for ``dwell`` observations passes it
+    too), and the next cycle already aims at the next point: no stop, no dwell. Every other stop
+    rule applies per point as in a target step. Each point's outcome (its error, in the
+    registered frame and in truth) is the tip's error at the observation that passed it, the
+    same quantity as a target step's final error, so the MAE of a path run is the mean over the
+    reference points of the error at passing them, comparable with the target steps' MAE of
+    Tables III-IV; ``cycles`` and the rig time are those of the whole path.
     """
     if not isinstance(reference, Reference):
         raise ControlError(f"run: reference must be a Reference, got {type(reference).__name__}")
@@ -379,14 +415,22 @@ def run(rig, controller, reference: Reference, *, log: str | Path | CycleLog | N
     state = {"cycle": 0, "row": None}
     try:
         report = executor.read()
+        as_path = reference.followed_as_path(controller)
         for i in range(len(reference)):
             target = reference.target(i)
-            if reference.starts_from_home(i):
+            home = reference.starts_from_home(i)
+            if home:
                 report = executor.home()
-            controller.reset(report, executor.limits)
+            if home or not as_path:
+                controller.reset(report, executor.limits)
+            tangent = None
+            if as_path and not home and not reference.ends_path(i):
+                step = reference.points[i, :2] - reference.points[i - 1, :2]
+                norm = float(np.hypot(*step))
+                tangent = step / norm if norm > 0 else np.zeros(2)
             outcome, report = _run_target(rig, controller, target, report, rules, cycle_log,
                                           progress, wall_clock, on_cycle, state, extra,
-                                          passing=reference.passing(i))
+                                          passing=reference.passing(i), tangent=tangent)
             outcomes.append(outcome)
             progress.target_done(outcome)
             if outcome.reason in ("executor not ready",):
@@ -412,7 +456,7 @@ def run(rig, controller, reference: Reference, *, log: str | Path | CycleLog | N
 
 
 def _run_target(rig, controller, target, report, rules, cycle_log, progress, wall_clock,
-                on_cycle, state, extra, passing=0.0):
+                on_cycle, state, extra, passing=0.0, tangent=None):
     executor = rig.executor
     t_start = rig.clock.now()
     wall_start = wall_clock()
@@ -439,8 +483,17 @@ def _run_target(rig, controller, target, report, rules, cycle_log, progress, wal
         lead = catheter_lead(obs)
 
         reason = ""
+        passed = False
+        if tangent is not None and within >= 1:
+            # a path's point is passed once the tip is within the tolerance and at or beyond it
+            # along the path (within the tolerance for the dwell, it converged anyway)
+            along = float(np.dot(np.asarray(obs.catheter_tip, float)[:2] - target.position[:2],
+                                 tangent))
+            passed = along >= 0.0
         if passing > 0.0 and obs.valid and error < passing:
             reason = "passed"        # a path's waypoint: passed, not converged onto
+        elif passed:
+            reason = "passed"        # a point of a path followed as a path
         elif within >= rules.dwell:
             reason = "converged"
         elif getattr(executor, "state", "ready") in ("faulted", "closed"):
