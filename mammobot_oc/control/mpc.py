@@ -127,6 +127,10 @@ def load_mpc_settings(path, section: str = "mpc") -> MpcSettings:
     return MpcSettings.from_dict(data[section] or {}, source=f"{path}: {section}")
 
 
+#: A shortened alignment (toward the target, see ``step``) moves at least this much (m); below
+#: it the full alignment is made (the lead must come down).
+ALIGN_MIN_MOVE_M = 1e-3
+
 #: Alignment starts this much (m) before the threshold besides one cycle's expected lead drift.
 ALIGN_MARGIN_M = 0.2e-3
 
@@ -224,6 +228,7 @@ class MpcController:
         self._l_hat = None      # the catheter length estimate of the last cycle [m]
         self._l_obs = None      # the observed length of the last cycle (None: not observed)
         self._length_offset = 0.0
+        self._grow_sign = 0     # direction of the last grow cycle's insertion (0: none yet)
 
     def describe(self) -> dict:
         return {"name": self.name, "settings": self.settings.to_dict(),
@@ -282,13 +287,19 @@ class MpcController:
         if observation.valid and np.all(np.isfinite(observation.catheter_tip[:2])):
             tip = np.asarray(observation.catheter_tip, float)
             l_obs, kappa_obs = cc_config(float(tip[0]), float(tip[1]))
+            # no sample from the first cycle after the insertion reversed: the drives' play and
+            # the sheath's turnaround take part of it (seen: one such cycle pulled the growth
+            # estimate from 0.55 to 0.15 on the sim rig's square)
+            reversed_ = self._grow_sign != 0 and np.sign(moved) != self._grow_sign
             if (kind == "grow" and self._l_obs is not None and s.efficiency_gain > 0
-                    and abs(moved) >= EFFICIENCY_MIN_MOVE_M):
+                    and abs(moved) >= EFFICIENCY_MIN_MOVE_M and not reversed_):
                 which = "grow" if moved > 0 else "retract"
                 sample = float(np.clip((l_obs - self._l_obs) / moved, *EFFICIENCY_RANGE))
                 self.efficiency_[which] += s.efficiency_gain * (sample - self.efficiency_[which])
             l = l_obs if l_pred is None else l_pred + s.length_gain * (l_obs - l_pred)
             self._l_obs = l_obs
+            if kind == "grow" and abs(moved) >= EFFICIENCY_MIN_MOVE_M:
+                self._grow_sign = int(np.sign(moved))
         else:
             l = l_pred if l_pred is not None else l_exec + self._length_offset
             self._l_obs = None
@@ -352,6 +363,14 @@ class MpcController:
         if (math.isfinite(distance) and math.isfinite(lead)
                 and distance > s.align_threshold - margin):
             move = float(np.clip(-lead, -lim.align_per_cycle_m, lim.align_per_cycle_m))
+            # an alignment moves the catheter tip along the robot: toward the target it stops
+            # at the target's arc length instead of jumping past it (a 3.5 mm retraction threw
+            # the tip 1.8 mm past a square's point, which then had to be grown back to)
+            if observation.valid:
+                tgt = np.asarray(target.position, float)
+                to_go = cc_config(float(tgt[0]), float(tgt[1]))[0] - l
+                if to_go * move > 0 and abs(move) > abs(to_go) >= ALIGN_MIN_MOVE_M:
+                    move = to_go
             self.problem.reset()     # the plan no longer starts where the executor will be
             command = Command(mode="align", insert_m=move)
             self._remember(command, report)

@@ -195,6 +195,8 @@ class MpcProblem:
         self._build_nlp()
         self.n_w = self._w.numel()
         self._xi, self._vi = self._make_index()
+        self._g_kind_index = {kind: np.array([i for i, k in enumerate(self._g_kinds) if k == kind],
+                                             int) for kind in ("eq", "travel", "lead_hi", "lead_lo")}
         self._xi_flat = self._xi.ravel()
         self._x0_index = self._xi[0]
         self._move_index = self._vi[:, :NU].ravel()
@@ -404,16 +406,12 @@ class MpcProblem:
 
         ``estimate_offset_m``: the insertion servo travel minus the executor's catheter length
         estimate; the servo-travel constraint then also keeps that estimate within its range."""
-        N = self.horizon
-        xi, vi = self._index()
+        xi, vi = self._xi, self._vi
         lbw = np.full(self.n_w, -np.inf)
         ubw = np.full(self.n_w, np.inf)
         lbw[xi[0]] = ubw[xi[0]] = MM * np.asarray(x0_m, float).ravel()
-        lo_l, hi_l = (MM * v for v in b.catheter_length_range_m)
-        lo_d, hi_d = (MM * v for v in b.tendon_range_m)
-        for k in range(1, N + 1):
-            lbw[xi[k, 0]], ubw[xi[k, 0]] = lo_l, hi_l
-            lbw[xi[k, 1]], ubw[xi[k, 1]] = lo_d, hi_d
+        lbw[xi[1:, 0]], ubw[xi[1:, 0]] = (MM * v for v in b.catheter_length_range_m)
+        lbw[xi[1:, 1]], ubw[xi[1:, 1]] = (MM * v for v in b.tendon_range_m)
         lbw[vi[:, 0]], ubw[vi[:, 0]] = -MM * b.insert_per_cycle_m, MM * b.insert_per_cycle_m
         lbw[vi[:, 1]], ubw[vi[:, 1]] = -MM * b.tendon_per_cycle_m, MM * b.tendon_per_cycle_m
         lbw[vi[:, 2]], ubw[vi[:, 2]] = 0.0, np.inf
@@ -423,13 +421,10 @@ class MpcProblem:
         lo_t, hi_t = (MM * v for v in b.insert_travel_range_m)
         lo_t = max(lo_t, MM * (b.catheter_length_range_m[0] + estimate_offset_m))
         hi_t = min(hi_t, MM * (b.catheter_length_range_m[1] + estimate_offset_m))
-        for i, kind in enumerate(self._g_kinds):
-            if kind == "travel":
-                lbg[i], ubg[i] = lo_t, hi_t
-            elif kind == "lead_hi":
-                lbg[i], ubg[i] = -np.inf, thr
-            elif kind == "lead_lo":
-                lbg[i], ubg[i] = -thr, np.inf
+        kinds = self._g_kind_index
+        lbg[kinds["travel"]], ubg[kinds["travel"]] = lo_t, hi_t
+        lbg[kinds["lead_hi"]], ubg[kinds["lead_hi"]] = -np.inf, thr
+        lbg[kinds["lead_lo"]], ubg[kinds["lead_lo"]] = -thr, np.inf
         return lbw, ubw, lbg, ubg
 
     def initial_guess(self, x0_m) -> np.ndarray:
