@@ -182,10 +182,17 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=200)
     ap.add_argument("--jit", action="store_true", help="also the C-compiled rti and sqpmethod")
     ap.add_argument("--no-do-mpc", action="store_true", help="skip do-mpc (not installed)")
+    ap.add_argument("--solvers", nargs="+", default=None,
+                    help="only these (of ipopt fatrop sqpmethod rti rti-jit sqpmethod-jit); "
+                         "ipopt is always run, its moves are the reference")
     ap.add_argument("--json", type=Path, help="write the figures to this file")
     args = ap.parse_args(argv)
     if args.steps < 10 or any(n < 2 for n in args.horizons):
         ap.error("--steps must be >= 10 and every horizon >= 2")
+    known = list(SOLVERS) + ["rti-jit", "sqpmethod-jit"]
+    bad = [n for n in (args.solvers or []) if n not in known]
+    if bad:
+        ap.error(f"--solvers: unknown {bad[0]!r}; choose from {', '.join(known)}")
     warnings.simplefilter("ignore")
     model = ControlModel.fit_dataset("M2")
     pm = PredictionModel(model.model)
@@ -199,6 +206,8 @@ def main(argv=None) -> int:
     for N in args.horizons:
         seq, x_end = record(pm, params, bounds, N, args.steps)
         names = list(SOLVERS) + (["rti-jit", "sqpmethod-jit"] if args.jit else [])
+        if args.solvers:
+            names = ["ipopt"] + [n for n in args.solvers if n != "ipopt"]
         runs = {}
         for name in names:
             solver, jit = name.replace("-jit", ""), name.endswith("-jit")

@@ -2,21 +2,32 @@
 
 Each cycle (:meth:`MpcController.step`):
 
-1. **State** from the executor's report: catheter length estimate ``l``, tendon travel ``d``, and
-   the observed catheter lead ``delta_s`` (0 when the sheath is not seen), clipped into the limits.
+1. **State**: the catheter length ``l`` of the observed tip (its CC arc length, inverse CC),
+   blended with the length predicted from the last executed insertion times the growth
+   efficiency ``eta`` (``length_source: observed``; without an observation the prediction, or the
+   executor's estimate plus the last known difference); the tendon travel ``d`` from the report;
+   the observed catheter lead ``delta_s`` (0 when the sheath is not seen). The executor's length
+   counts servo travel, which the everted length lags (insertion drag, roller creep: 33 mm at
+   90 mm on the sim rig's twin), so it is used only for the executor's own limits. Each grow
+   cycle's observed growth over its executed insertion is a sample of ``eta`` (grow and retract
+   apart, filtered; none from the cycle after a reversal, whose play takes part of the move).
 2. **Active alignment first**, as the paper and the switching controller do: beyond
    ``align_threshold`` a catheter-only move at the low pressure (``Command(mode="align")``); a
    growth cycle moves catheter and sheath in tandem, so no growth plan can undo a lead, and the
    lead constraint of the problem (soft, slack logged) only keeps plans from making it worse.
-3. **Offset-free feedback by an output-disturbance estimate**: ``w <- w + alpha (y_obs - h(x) -
-   w)``, the observed tip minus the model's tip at the measured state, filtered, held constant
-   over the horizon. Why this and not a moving-horizon estimate of a model gain: the actuator
-   state is measured (encoders), so what is wrong is the map from state to tip, and an output
-   disturbance corrects any error of that map (a wrong stiffness, the creep between servo travel
-   and catheter length, a base tilt) with one linear filter and no second NLP per cycle; at a
-   steady state the prediction plus ``w`` equals the observation, so a converged loop has no
-   offset whatever the model error. A gain estimate extrapolates better over large moves but
-   corrects one error only, and needs excitation to be identifiable.
+   One growth cycle's drift early only while the tip is further than ``early_align_beyond`` from
+   the target; toward the target an alignment stops at the target's arc length.
+3. **Offset-free feedback by a disturbance estimate** (``disturbance_model: curvature``): the
+   curvature of the observed tip minus the model's at the estimated state, filtered
+   (``w_k <- w_k + alpha (kappa_obs - kappa(x) - w_k)``), plus an output offset on the tip for
+   what is left, both held constant over the horizon. Why this and not a moving-horizon estimate
+   of a model gain: the actuator state is measured (encoders, the observed length), so what is
+   wrong is the map from state to curvature, and an offset on it corrects any error of that map
+   (a wrong stiffness, friction, a base tilt) with one linear filter and no second NLP per cycle;
+   at a steady state the prediction equals the observation, so a converged loop has no offset
+   whatever the model error. A gain estimate extrapolates better over large moves but corrects
+   one error only, and needs excitation to be identifiable. ``disturbance_model: output`` is the
+   first version's offset on the tip alone.
 4. **Reference**: a reachable ramp toward the target (or through the previewed path of a
    trajectory), :func:`~.mpc_problem.ramp_reference`, minus the disturbance.
 5. **Solve** the problem built once (:class:`~.mpc_problem.MpcProblem`), only parameters set,
