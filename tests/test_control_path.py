@@ -109,3 +109,13 @@ def test_mpc_follows_a_path_through_its_points(m2, tmp_path):
     # after the first point the path goes on without a stop: fewer cycles per point than the
     # first point's approach from the retracted start
     assert max(o.cycles for o in result.outcomes[1:]) < result.outcomes[0].cycles
+
+
+def test_a_point_that_must_converge_is_not_passed_on_the_way(m2, tmp_path):
+    """Where the reference gives pass tolerances, 0 means converge (a phantom branch's end)."""
+    ctrl = Recording(m2, follows_paths=True)
+    ref = Reference(POINTS[:3], home_each=False, preview=10, pass_tolerance=(0.0, 0.0, 0.0))
+    log = tmp_path / "cycles.csv"
+    run(ModelRig(m2, seed=3), ctrl, ref, log=log)
+    ends = pd.read_csv(log).query("mode == 'end'")
+    assert (ends["stop_reason"] == "converged").all()

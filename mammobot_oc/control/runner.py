@@ -424,7 +424,10 @@ def run(rig, controller, reference: Reference, *, log: str | Path | CycleLog | N
             if home or not as_path:
                 controller.reset(report, executor.limits)
             tangent = None
-            if as_path and not home and not reference.ends_path(i):
+            # a point the reference says must converge (pass_tolerance 0 where tolerances are
+            # given, e.g. a phantom branch's end) is not passed on the way
+            must_converge = reference.pass_tolerance is not None and reference.passing(i) == 0.0
+            if as_path and not home and not reference.ends_path(i) and not must_converge:
                 step = reference.points[i, :2] - reference.points[i - 1, :2]
                 norm = float(np.hypot(*step))
                 tangent = step / norm if norm > 0 else np.zeros(2)
