@@ -220,6 +220,10 @@ class MpcController:
         self.prediction = PredictionModel(model.model, prediction_settings)
         self.problem = MpcProblem(self.prediction, s.horizon, s.solver, jit=s.jit,
                                   max_iter=s.max_iter)
+        # the retry's solver is built now, not at the first failed solve: built then (0.05 s
+        # of CPU, most of a second of wall time on the loaded machine) it made that retry late,
+        # and the late cycle fell back to switching (a 1.4 mm deflection on the phantom)
+        self.problem.robust_solver
         self.fallback = SwitchingController(
             model, SwitchingSettings(variant="latched", model=model.name,
                                      align_threshold=s.align_threshold,
