@@ -386,8 +386,9 @@ def run_bench(config: BenchConfig, *, out, workers: int | None = None,
         else:
             records[run.index] = record
     skipped = len(records)
-    # pairs finish together: run the controllers of one (protocol, sample, seed) side by side
-    pending.sort(key=lambda t: (t["run"]["protocol"], t["run"]["sample"], t["run"]["seed"],
+    # whole samples finish in turn: the controllers and protocols of one (sample, seed) side by
+    # side, so a bench stopped early holds complete pairs of the first samples
+    pending.sort(key=lambda t: (t["run"]["sample"], t["run"]["seed"], t["run"]["protocol"],
                                 t["run"]["index"]))
     report = _Progress(len(pending), skipped, enabled=progress)
 
