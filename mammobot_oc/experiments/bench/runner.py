@@ -115,9 +115,28 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+#: Set in a worker process once a run was interrupted: the runs still queued for it return at
+#: once (status ``interrupted``) instead of starting.
+_WORKER_STOPPED = False
+
+
+def _worker_init(pids) -> None:
+    """Pool worker start-up: report the pid (the caller interrupts the workers by it) and take
+    SIGINT as KeyboardInterrupt (the run's safe stop)."""
+    import signal
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    pids.put(os.getpid())
+
+
 def _execute(task: dict) -> dict:
-    """Run one task (in a worker): the experiment, then ``run.json``; returns the record."""
+    """Run one task (in a worker): the experiment, then ``run.json``; returns the record.
+
+    An interrupt ends the run through the runner's safe stop and returns a record of status
+    ``interrupted`` (the run is not finished; a restart redoes it)."""
+    global _WORKER_STOPPED
     from ..run import ExperimentConfig, run_experiment
+    if _WORKER_STOPPED:
+        return {"run_id": task["run_id"], "run": task["run"], "status": "interrupted"}
     run_dir = Path(task["dir"])
     if run_dir.exists():
         shutil.rmtree(run_dir)      # a partial run is redone from scratch
@@ -128,6 +147,9 @@ def _execute(task: dict) -> dict:
     t0 = time.perf_counter()
     try:
         result = run_experiment(ExperimentConfig(**task["experiment"]))
+    except KeyboardInterrupt:
+        _WORKER_STOPPED = True
+        return dict(record, status="interrupted", wall_s=time.perf_counter() - t0)
     except Exception as exc:  # a failed run is a row of the table, not the end of the bench
         message = f"{type(exc).__name__}: {exc}".splitlines()[0]
         (run_dir / "error.txt").write_text(message + "\n")
@@ -283,16 +305,31 @@ def _run_pool(tasks, workers: int, on_done) -> None:
             on_done(_execute(task))
         return
     import multiprocessing
+    import signal
     from concurrent.futures import ProcessPoolExecutor, as_completed
     from concurrent.futures.process import BrokenProcessPool
     # fork where there is one: a worker starts without re-importing the caller's script, so a
     # script need not guard run_bench with `if __name__ == "__main__"` (spawn elsewhere)
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context(method))
+    context = multiprocessing.get_context(method)
+    pids = context.SimpleQueue()
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context,
+                               initializer=_worker_init, initargs=(pids,))
+    futures = []
     try:
         futures = [pool.submit(_execute, task) for task in tasks]
         for future in as_completed(futures):
             on_done(future.result())
+    except KeyboardInterrupt:
+        # Ctrl-C reaches the workers with the terminal's process group; `kill -INT` of this
+        # process alone does not: pass it on, so the running runs safe-stop now and the queued
+        # ones do not start
+        for future in futures:
+            future.cancel()
+        while not pids.empty():
+            with contextlib.suppress(OSError):
+                os.kill(pids.get(), signal.SIGINT)
+        raise
     except BrokenProcessPool:
         raise BenchError("bench: a worker process died; the finished runs are kept, run the "
                          "same bench again to do the rest") from None
@@ -392,13 +429,18 @@ def run_bench(config: BenchConfig, *, out, workers: int | None = None,
                                 t["run"]["index"]))
     report = _Progress(len(pending), skipped, enabled=progress)
 
+    stopped = []
+
     def on_done(record: dict) -> None:
+        if record["status"] == "interrupted":
+            stopped.append(record["run_id"])
+            return
         # the record as it reads back from run.json (one path for fresh and resumed runs)
         record = json.loads(json.dumps(record))
         records[record["run"]["index"]] = record
         report(record)
 
-    interrupted = None
+    failure = None
     try:
         if pending:
             if scheduler is None:
@@ -406,13 +448,17 @@ def run_bench(config: BenchConfig, *, out, workers: int | None = None,
                 _run_pool(pending, n, on_done)
             else:
                 _run_dask(pending, workers, scheduler, on_done)
-    except KeyboardInterrupt as exc:
-        interrupted = exc
+        if stopped:
+            raise KeyboardInterrupt(f"{len(stopped)} runs interrupted")
+    except (KeyboardInterrupt, BenchError) as exc:
+        failure = exc
+    # what finished is written whatever happened to the rest
     result = _finish(config, out, runs, records, ran=len(records) - skipped, skipped=skipped)
-    if interrupted is not None:
-        print(f"bench: interrupted; {len(records)} of {len(runs)} runs finished and kept in "
-              f"{out}/bench.csv; run the same bench again to do the rest", file=sys.stderr)
-        raise interrupted
+    if failure is not None:
+        if isinstance(failure, KeyboardInterrupt):
+            print(f"bench: interrupted; {len(records)} of {len(runs)} runs finished and kept in "
+                  f"{out}/bench.csv; run the same bench again to do the rest", file=sys.stderr)
+        raise failure
     return result
 
 
