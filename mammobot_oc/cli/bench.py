@@ -37,6 +37,8 @@ def register(sub) -> None:
     p.add_argument("--targets", metavar="FILE.csv", help="targets (x_mm, y_mm) of the target "
                                                          "protocol instead of the grid")
     p.add_argument("--perturbations", metavar="FILE.yaml", help="twin perturbation profiles")
+    p.add_argument("--protocols-file", metavar="FILE.yaml",
+                   help="protocol placement and stop rules (default: the shipped ones)")
     p.add_argument("--rig", metavar="FILE", help="rig YAML or shipped name (default sim)")
     p.add_argument("--model", metavar="params.yaml",
                    help="identification result (default: fit the shipped dataset)")
@@ -89,7 +91,8 @@ def _run(args) -> int:
     overrides = {"controllers": args.controller, "protocols": args.protocol,
                  "samples": args.samples, "first_sample": args.first_sample,
                  "seeds": args.seeds, "max_targets": args.max_targets, "targets": args.targets,
-                 "perturbations": args.perturbations, "rig": args.rig, "model": args.model}
+                 "perturbations": args.perturbations, "rig": args.rig, "model": args.model,
+                 "protocols_file": args.protocols_file}
     config = load_bench_config(args.config, **{k: v for k, v in overrides.items()
                                                if v is not None})
     result = run_bench(config, out=args.out, workers=args.workers, scheduler=args.scheduler,
