@@ -137,6 +137,9 @@ def _execute(task: dict) -> dict:
     from ..run import ExperimentConfig, run_experiment
     if _WORKER_STOPPED:
         return {"run_id": task["run_id"], "run": task["run"], "status": "interrupted"}
+    finished = run_status(task)
+    if finished is not None:
+        return finished     # finished meanwhile (another bench process on the same folder)
     run_dir = Path(task["dir"])
     if run_dir.exists():
         shutil.rmtree(run_dir)      # a partial run is redone from scratch
