@@ -352,7 +352,7 @@ def _run_dask(tasks, workers: int | None, scheduler: str, on_done) -> None:
     if scheduler == "local":
         try:
             cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
         except RuntimeError as exc:
             # Dask starts its workers by spawn: they import the caller's __main__ again
             raise BenchError(f"bench: the Dask LocalCluster did not start ({exc}); a script "
