@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -30,6 +32,11 @@ def near_target(tmp_path):
 def test_shipped_bench_file_loads_and_overrides_apply():
     config = load_bench_config()
     assert config.controllers == ("switching", "mpc") and set(config.protocols) >= {"target"}
+    # the shipped bench runs against the shipped perturbation profiles (a path beside it)
+    from mammobot_oc.rig import load_perturbations
+    assert Path(config.perturbations).is_absolute()
+    assert load_perturbations(config.perturbations) == load_perturbations("shipped")
+    assert load_bench_config(perturbations=None).perturbations is None
     small = load_bench_config(samples=4, seeds=[0, 1], controllers=["mpc", "switching"],
                               protocols=["square"], max_targets=2)
     assert (small.samples, small.seeds, small.controllers, small.protocols, small.max_targets) \
@@ -132,7 +139,7 @@ def test_run_status_finished_only_when_complete(tmp_path):
 def test_restart_skips_finished_runs_and_redoes_partial_ones(tmp_path, near_target):
     out = tmp_path / "bench"
     config = load_bench_config(controllers=["switching"], protocols=["target"], samples=1,
-                               targets=near_target)
+                               targets=near_target, perturbations=None)
     first = run_bench(config, out=out, workers=1, progress=False)
     assert (first.ran, first.skipped) == (1, 0)
     done = out / "runs" / first.table["run_id"][0]
@@ -140,7 +147,7 @@ def test_restart_skips_finished_runs_and_redoes_partial_ones(tmp_path, near_targ
     stamp = (done / "metrics.json").stat().st_mtime_ns
     # the next sample's run was cut off: a folder with a partial log and no run.json
     bigger = load_bench_config(controllers=["switching"], protocols=["target"], samples=2,
-                               targets=near_target)
+                               targets=near_target, perturbations=None)
     partial = out / "runs" / bench_runs(bigger)[1].run_id
     partial.mkdir(parents=True)
     (partial / "cycles.csv").write_text("cycle,target\n0,0\n")
@@ -168,15 +175,16 @@ def _pool_and_dask(tmp_path, config):
                                   b.drop(columns=list(TIMING_COLUMNS)))
     assert bench_identity(a) == bench_identity(b) == pool.summary["identity"]["sha256"] \
         == dask.summary["identity"]["sha256"]
-    # the workers differed: the runs really ran in several processes
+    # the runs ran in the workers, not in this process
     workers = {json.loads((tmp_path / "dask" / "runs" / r / "run.json").read_text())["worker"]
                for r in b["run_id"]}
-    assert len(workers) >= 1
+    assert all(not w.endswith(f":{os.getpid()}") for w in workers)
     return a
 
 
 def test_pool_and_dask_give_the_same_table_small(tmp_path, near_target):
-    config = load_bench_config(protocols=["target"], samples=1, targets=near_target)
+    config = load_bench_config(protocols=["target"], samples=1, targets=near_target,
+                               perturbations=None)
     table = _pool_and_dask(tmp_path, config)
     assert table["controller"].tolist() == ["switching", "mpc"]
 
@@ -184,7 +192,10 @@ def test_pool_and_dask_give_the_same_table_small(tmp_path, near_target):
 @pytest.mark.slow
 def test_pool_and_dask_give_the_same_table(tmp_path):
     # the bench: 2 controllers x 1 protocol x 4 samples (first grid target of each)
+    # with the shipped perturbations on: stalls, set-back, noise and dropouts are drawn from the
+    # rig seed alone, so the workers agree
     config = load_bench_config(protocols=["target"], samples=4, max_targets=1)
+    assert config.perturbations is not None
     table = _pool_and_dask(tmp_path, config)
     assert len(table) == 8 and table["sample"].tolist() == [0, 1, 2, 3] * 2
     summary = json.loads((tmp_path / "dask" / "summary.json").read_text())

@@ -52,8 +52,9 @@ class BenchConfig(ParamSet):
                                                "(null: the 16-target grid)")
     max_targets: Optional[int] = param(None, "1", "run only the first N reference points of "
                                                   "every protocol (null: all)", bounds=(1, 10**6))
-    perturbations: Optional[str] = param(None, None, "twin perturbation profiles (YAML; null: "
-                                                     "none)")
+    perturbations: Optional[str] = param(None, None, "twin perturbation profiles (YAML, or "
+                                                     "'shipped': controllers/perturbations.yaml; "
+                                                     "null: none)")
     twin_params: Optional[str] = param(None, None, "base of the twin draws (null: the rig's "
                                                    "twin)")
     model: Optional[str] = param(None, None, "params.yaml of `mammobot-oc identify` (null: fit "
@@ -104,8 +105,8 @@ class BenchConfig(ParamSet):
     def resolved(self, folder: Path) -> "BenchConfig":
         """A copy whose relative file paths are taken relative to ``folder`` (the bench file's)."""
         def fix(value):
-            if value is None:
-                return None
+            if value is None or value == "shipped":     # "shipped": a packaged file, no path
+                return value
             p = Path(value)
             return str(p if p.is_absolute() else (folder / p).resolve())
         changes = {name: fix(getattr(self, name)) for name in

@@ -405,11 +405,12 @@ def run_bench(config: BenchConfig, *, out, workers: int | None = None,
                                 or workers < 1):
         raise BenchError(f"run_bench: workers must be a positive integer, got {workers!r}")
     if config.perturbations is not None:
-        from ..run import ExperimentConfig
-        if "perturbations" not in {f.name for f in dataclasses.fields(ExperimentConfig)}:
-            raise BenchError("bench: perturbations are not available in this version")
-        if not Path(config.perturbations).is_file():
-            raise BenchError(f"bench: perturbations: {config.perturbations}: no such file")
+        # read once here: a bad profile fails before any run (each run reads it again)
+        from ...rig import RigError, load_perturbations
+        try:
+            load_perturbations(config.perturbations)
+        except RigError as exc:
+            raise BenchError(f"bench: perturbations: {exc}") from None
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     _write_atomic(out / "bench.yaml", yaml.safe_dump({"bench": config.to_dict()},
