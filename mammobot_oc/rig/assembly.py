@@ -106,6 +106,15 @@ class Rig:
     def limits(self) -> ActuatorLimits:
         return self._executor.limits if self._executor is not None else self._limits
 
+    @property
+    def emulator(self):
+        """The bus emulator's :class:`~mammobot_oc.hardware.emulator.EmulatorProcess` of the
+        emulator rig (its fault injection, register history and state), else ``None``."""
+        for resource in self._resources:
+            if isinstance(resource, _TwinEmulator):
+                return resource.process
+        return None
+
     def twin_state(self):
         """The twin's present :class:`~mammobot_oc.twin.TwinState` (simulated rigs), else ``None``.
 
