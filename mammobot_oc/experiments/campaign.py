@@ -1050,27 +1050,72 @@ def run_campaign(episodes: int, seed: int, out: str | Path, *, workers: int = 0,
     return CampaignResult(summary, sorted(rows, key=lambda r: int(r["episode"])), paths)
 
 
-def _run_pool(todo, seed, kinds, out, workers, record) -> None:
-    import concurrent.futures as cf
-    import multiprocessing as mp
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"),
-                                  initializer=_worker_init)
+def _worker_loop(tasks, results) -> None:
+    """A worker process: episodes from ``tasks`` until the sentinel ``None`` or the operator's
+    Ctrl-C (SIGINT from the parent): the running episode then ends through its safe stop."""
+    _worker_init()
     try:
-        pending = set()
-        queue = list(todo)
-        while queue or pending:
-            while queue and len(pending) < 2 * workers:
-                pending.add(pool.submit(_episode_job, (seed, queue.pop(0), kinds, str(out))))
-            done, pending = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-            for fut in done:
-                row = fut.result()
-                if row.get("_operator"):
-                    raise KeyboardInterrupt
-                if "_harness_error" in row:
-                    raise CampaignError(f"episode {row['episode']}: the campaign's harness "
-                                        f"failed: {row['_harness_error']}")
-                record(row)
+        for task in iter(tasks.get, None):
+            row = _episode_job(task)
+            results.put(row)
+            if row.get("_operator"):
+                return
+    except KeyboardInterrupt:
+        return
+
+
+def _run_pool(todo, seed, kinds, out, workers, record) -> None:
+    """The episodes on ``workers`` processes of our own (started, interrupted and joined here:
+    an interrupted campaign leaves no worker behind)."""
+    import multiprocessing as mp
+    import queue as queue_mod
+    ctx = mp.get_context("spawn")
+    tasks, results = ctx.Queue(), ctx.Queue()
+    procs = [ctx.Process(target=_worker_loop, args=(tasks, results), name=f"campaign-worker-{k}")
+             for k in range(workers)]
+    for task in todo:
+        tasks.put((seed, task, kinds, str(out)))
+    for _ in procs:
+        tasks.put(None)
+    for proc in procs:
+        proc.start()
+    remaining = len(todo)
+    try:
+        while remaining:
+            try:
+                row = results.get(timeout=1.0)
+            except queue_mod.Empty:
+                if not any(proc.is_alive() for proc in procs):
+                    raise CampaignError(f"every worker ended with {remaining} episode(s) to go")
+                continue
+            remaining -= 1
+            if row.get("_operator"):
+                raise KeyboardInterrupt
+            if "_harness_error" in row:
+                raise CampaignError(f"episode {row['episode']}: the campaign's harness failed: "
+                                    f"{row['_harness_error']}")
+            record(row)
+    except BaseException:
+        # the running episodes end through their safe stop (an operator's Ctrl-C reaches them
+        # too when it came from the terminal); their rows are not kept, a resume re-runs them
+        for proc in procs:
+            if proc.is_alive():
+                with _suppress():
+                    os.kill(proc.pid, signal.SIGINT)
+        raise
     finally:
-        for fut in list(locals().get("pending", ())):
-            fut.cancel()
-        pool.shutdown(wait=True, cancel_futures=True)
+        deadline = time.monotonic() + 120.0
+        for proc in procs:
+            proc.join(max(0.0, deadline - time.monotonic()))
+        for proc in procs:
+            if proc.is_alive():
+                proc.terminate()
+                proc.join(5.0)
+        for q in (tasks, results):
+            q.cancel_join_thread()
+            q.close()
+
+
+def _suppress():
+    import contextlib
+    return contextlib.suppress(OSError)
