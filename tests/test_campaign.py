@@ -91,6 +91,47 @@ def test_mpc_solve_past_its_deadline_falls_back(tmp_path):
 
 
 # ---------------------------------------------------------------------------- on the emulator
+def test_goals_lost_for_a_whole_phase_end_in_a_safe_stop(tmp_path):
+    """Every SYNC_WRITE of a phase lost (the write and its re-sends): the campaign found the next
+    phase then moving the servos by two phases' steps at once; now a fault, vented."""
+    res = run_episode(_plan("bus_drop", {"when": "between", "delay_s": 0.0, "target": None,
+                                         "count": 301}, rig="emulator", onset=1), tmp_path)
+    _clean(res)
+    assert res.outcome == "safe_stop" and "not received within the phase" in res.stop_reason
+    assert res.safe_at_stop
+
+
+def test_a_ctrl_c_that_compiled_code_turns_into_another_error_is_an_interrupt(tmp_path):
+    from mammobot_oc.control import Reference, make_controller, run
+    from mammobot_oc.rig import load_rig
+
+    class Swallowing:
+        def __init__(self, inner):
+            self.inner, self.name, self.n = inner, inner.name, 0
+
+        def reset(self, report, limits):
+            self.inner.reset(report, limits)
+
+        def step(self, *args):
+            self.n += 1
+            if self.n == 3:
+                try:
+                    raise KeyboardInterrupt
+                except KeyboardInterrupt:
+                    raise SystemError("<function DM.__array__> returned a result with an "
+                                      "exception set")
+            return self.inner.step(*args)
+    log = tmp_path / "cycles.csv"
+    with load_rig("sim", hardware=cp.campaign_hardware("sim")) as rig:
+        with pytest.raises(KeyboardInterrupt):
+            run(rig, Swallowing(make_controller("switching")), Reference.targets([[0.0, 0.01]]),
+                log=log)
+    last = pd.read_csv(log).iloc[-1]
+    assert last["mode"] == "stopped" and last["stop_reason"] == "interrupted (Ctrl-C)"
+    assert last["vented"] == 1
+
+
+@pytest.mark.slow
 def test_servo_overload_on_the_emulator_is_checked_on_the_bus(tmp_path):
     res = run_episode(_plan("overload", {"when": "between", "delay_s": 0.0, "target": 2},
                             rig="emulator", onset=1), tmp_path)

@@ -439,8 +439,10 @@ def run(rig, controller, reference: Reference, *, log: str | Path | CycleLog | N
             if outcome.reason in ("executor not ready",):
                 break
     except BaseException as exc:   # Ctrl-C included: stop safely, log why, keep every row
-        reason = ("interrupted (Ctrl-C)" if isinstance(exc, KeyboardInterrupt)
-                  else f"{type(exc).__name__}: {exc}")
+        # a Ctrl-C inside compiled code (CasADi) may surface as another error (SystemError: "...
+        # returned a result with an exception set") with the KeyboardInterrupt as its context
+        interrupted = _is_interrupt(exc)
+        reason = ("interrupted (Ctrl-C)" if interrupted else f"{type(exc).__name__}: {exc}")
         row = {"cycle": state["cycle"], "mode": "stopped", "stop_reason": reason}
         try:
             executor.safe_stop(reason)
@@ -451,11 +453,24 @@ def run(rig, controller, reference: Reference, *, log: str | Path | CycleLog | N
             cycle_log.write(row)
             if own_log:
                 cycle_log.close()
+        if interrupted and not isinstance(exc, KeyboardInterrupt):
+            raise KeyboardInterrupt(reason) from exc
         raise
     if own_log:
         cycle_log.close()
     return RunResult(getattr(controller, "name", type(controller).__name__), tuple(outcomes),
                      cycle_log.path)
+
+
+def _is_interrupt(exc: BaseException) -> bool:
+    """A KeyboardInterrupt, or an error raised while one was propagating (compiled code)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
 
 
 def _run_target(rig, controller, target, report, rules, cycle_log, progress, wall_clock,

@@ -21,7 +21,7 @@ from .config import RigConfig
 from .control_table import PRESSURE_PA_PER_COUNT, RAD_PER_TICK, pressure_table, servo_table
 from .cycle_executor import CycleExecutor, Reading
 from .dxl_bus import DynamixelBus
-from .errors import DeviceError, HardwareError
+from .errors import CommError, DeviceError, HardwareError
 from .executor import AxisAngles
 from .pressure import PressureRegulator
 
@@ -109,6 +109,7 @@ class DynamixelExecutor(CycleExecutor):
                  for a in self.axes}
         self.bus.sync_write(self.table["goal_position"], ticks)
         self._goal_ticks = ticks
+        self._goals_unconfirmed = True       # until a read-back shows them
 
     def _set_pressure(self, pressure_abs: float) -> None:
         if self.regulator is not None:
@@ -132,15 +133,31 @@ class DynamixelExecutor(CycleExecutor):
             pressure, vented = P_ATM_PA, True
         return Reading(angles, goals, pressure, vented, moving)
 
-    def _poll(self) -> None:
+    def _lost_goals(self) -> list[int]:
         _, _, _, blocks = self._read_servos()
         lost = [i for i, t in self._goal_ticks.items() if blocks[i]["goal_position"] != t]
+        self._goals_unconfirmed = bool(lost)
+        return lost
+
+    def _poll(self) -> None:
+        lost = self._lost_goals()
         if lost:
             # SYNC_WRITE has no status packet: a packet lost on the wire shows up here
             log.warning("goal positions of IDs %s not received (sync write lost); re-sent", lost)
             self.bus.sync_write(self.table["goal_position"], self._goal_ticks)
         if self.regulator is not None:
             self.regulator.read()
+
+    def _wait_phase(self, deadline: float) -> None:
+        super()._wait_phase(deadline)
+        # a phase whose goals never reached the servos (every re-send lost, or no poll in a
+        # late phase) is a lost command: the next phase would move them by two phases' steps
+        # at once, out of step with the pressure (found by the fault campaign)
+        if getattr(self, "_goals_unconfirmed", False):
+            lost = self._lost_goals()
+            if lost:
+                raise CommError(f"goal positions of IDs {lost} not received within the phase "
+                                f"(the SYNC_WRITE and its re-sends were lost)")
 
     def _heartbeat(self) -> None:
         self._read_servos()               # also raises on an error bit (overload while idle)
