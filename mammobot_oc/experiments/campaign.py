@@ -83,7 +83,7 @@ SUMMARY_KEYS = ("episodes", "finished", "safe_stops", "limit_violations", "unsaf
                 "lost_rows", "uncaught_exceptions", "leaked_processes")
 
 #: Cycles per episode at most (the emulator runs in real time: 0.6 s per growth cycle).
-MAX_CYCLES = {"sim": 30, "emulator": 14}
+MAX_CYCLES = {"sim": 24, "emulator": 9}
 #: How long the bus side may take to become safe after the host stopped (the bridge watchdog is
 #: 0.5 s; generous for a loaded machine, a guard, not a measured figure).
 SAFE_WAIT_S = 8.0
@@ -124,7 +124,7 @@ def plan_episode(campaign_seed: int, index: int, kinds: Iterable[str] = FAULT_KI
         rig = "sim"
     controller = "mpc" if fault in ("mpc_fail", "mpc_late") or rng.random() < 0.3 else "switching"
     target = (float(rng.uniform(-4e-3, 4e-3)), float(rng.uniform(6e-3, 14e-3)))
-    onset = int(rng.integers(0, 8 if rig == "emulator" else 15))
+    onset = int(rng.integers(0, 6 if rig == "emulator" else 15))
     p: dict = {}
     if fault == "dropout":
         p = {"duration": int(rng.integers(2, 25)), "probability": round(float(rng.uniform(0.2, 0.9)), 3)}
