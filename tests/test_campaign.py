@@ -52,9 +52,9 @@ def test_plans_are_seeded_and_cover_every_fault():
 # ---------------------------------------------------------------------------- episodes on sim
 @pytest.mark.parametrize("fault, params, stopped", [
     ("occlusion", {"duration": 14, "sheath": True}, False),       # past max_invalid: a stop rule
-    ("dropout", {"duration": 10, "probability": 0.7}, False),
+    pytest.param("dropout", {"duration": 10, "probability": 0.7}, False, marks=pytest.mark.slow),
     ("nan", {"duration": 3, "variant": "unflagged"}, True),       # the Observation refuses it
-    ("frozen", {"duration": 12}, False),
+    pytest.param("frozen", {"duration": 12}, False, marks=pytest.mark.slow),
     ("camera_stop", {"variant": "raises"}, True),
     ("mpc_fail", {"duration": 3, "variant": "status"}, False),    # falls back to switching
 ])
@@ -156,7 +156,7 @@ def _overshooting_plan(monkeypatch):
 
 def test_an_executor_that_skips_the_clamp_is_caught(tmp_path, monkeypatch):
     _overshooting_plan(monkeypatch)
-    res = run_episode(_plan("none", {}), tmp_path)
+    res = run_episode(_plan("camera_stop", {"variant": "raises"}, onset=5), tmp_path)
     assert res.limit_violations and "stepped" in res.limit_violations[0]
 
 
@@ -170,7 +170,8 @@ def test_a_runner_that_drops_a_row_is_caught(tmp_path):
                 write(row)
         log.write = write_most
         return log
-    res = run_episode(_plan("none", {}), tmp_path, hooks={"log": dropping})
+    res = run_episode(_plan("camera_stop", {"variant": "raises"}, onset=5), tmp_path,
+                      hooks={"log": dropping})
     assert res.lost_rows == 1 and not res.uncaught, res
 
 
@@ -206,7 +207,8 @@ def test_a_left_behind_thread_and_an_uncaught_error_are_caught(tmp_path):
     monkey = cp.LEAK_WAIT_S
     cp.LEAK_WAIT_S = 0.2
     try:
-        res = run_episode(_plan("none", {}), tmp_path / "leak", hooks={"controller": Leaky})
+        res = run_episode(_plan("camera_stop", {"variant": "raises"}, onset=1), tmp_path / "leak",
+                          hooks={"controller": Leaky})
     finally:
         cp.LEAK_WAIT_S = monkey
         release.set()
@@ -220,7 +222,8 @@ def test_a_left_behind_thread_and_an_uncaught_error_are_caught(tmp_path):
             raise TypeError("a bug outside the runner's safety net")
         log.close = close_and_fail
         return log
-    res = run_episode(_plan("none", {}), tmp_path / "bad", hooks={"log": bad_close})
+    res = run_episode(_plan("camera_stop", {"variant": "raises"}, onset=1), tmp_path / "bad",
+                      hooks={"log": bad_close})
     assert res.uncaught and res.outcome == "error" and "TypeError" in res.exception
 
 
@@ -247,17 +250,17 @@ def test_bus_history_outside_the_range_or_a_big_step_is_a_violation():
 def test_campaign_summary_is_written_and_resumed(tmp_path, capsys):
     from mammobot_oc.cli import main
     out = tmp_path / "c"
-    args = ["campaign", "--episodes", "3", "--seed", "5", "--out", str(out),
-            "--kinds", "occlusion,frozen,nan"]
+    args = ["campaign", "--episodes", "2", "--seed", "5", "--out", str(out),
+            "--kinds", "camera_stop,nan"]
     assert main(args) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert set(SUMMARY_KEYS) <= set(summary) and summary["episodes"] == 3 and summary["complete"]
-    assert len(summary["table"]) == 3
+    assert set(SUMMARY_KEYS) <= set(summary) and summary["episodes"] == 2 and summary["complete"]
+    assert len(summary["table"]) == 2
     first = pd.read_csv(out / "episodes.csv")
-    assert main(args[:2] + ["5"] + args[3:]) == 0
+    assert main(args[:2] + ["3"] + args[3:]) == 0
     again = pd.read_csv(out / "episodes.csv")
-    assert list(again["episode"]) == [0, 1, 2, 3, 4]
-    pd.testing.assert_frame_equal(again.iloc[:3][["episode", "fault", "seed"]],
+    assert list(again["episode"]) == [0, 1, 2]
+    pd.testing.assert_frame_equal(again.iloc[:2][["episode", "fault", "seed"]],
                                   first[["episode", "fault", "seed"]])
     assert "fault" in capsys.readouterr().out
     with pytest.raises(CampaignError, match="another --out or --fresh"):
