@@ -75,8 +75,12 @@ class ExperimentResult:
 
     def table(self) -> str:
         m, paper = self.metrics, PAPER.get(self.config.experiment, {})
+        passed = self.summary.get("stop_reasons", []).count("passed")
+        reached = (f"{m['n_converged']}/{m['n_targets']} reached ({passed} waypoints passed, "
+                   f"{m['n_converged'] - passed} converged)" if passed else
+                   f"{m['n_converged']}/{m['n_targets']} converged")
         lines = [f"{m['experiment']} with {m['controller']} on {m['rig']}: "
-                 f"{m['n_converged']}/{m['n_targets']} converged, {m['iterations']} cycles, "
+                 f"{reached}, {m['iterations']} cycles, "
                  f"{_f(m['completion_s'], 1)} s (rig clock)",
                  f"{'':26s}{'vision':>10s}{'truth':>10s}{'paper':>10s}"]
         for key in ("mae_mm", "mae_pct_arc", "sigma_mm", "sigma_pct_arc", "norm_err_pct_diag",
