@@ -18,6 +18,7 @@ mpc:
   early_align_beyond: 2 mm   # align one growth cycle early only while further from the target
   disturbance_gain: 0.5      # disturbance filter gain per cycle (offset-free feedback)
   disturbance_model: curvature  # curvature: an offset on the model's curvature | output: on the tip
+  curvature_min_length: 10 mm   # ... estimated only from tips of a catheter at least this long
   length_source: observed    # the catheter length of the observed tip (inverse CC) | executor
   length_gain: 0.7           # weight of the observed length against the predicted one
   efficiency_gain: 0.3       # filter gain of the growth per commanded insertion (0: fixed at 1)

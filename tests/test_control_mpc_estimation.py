@@ -45,3 +45,16 @@ def test_a_stiffness_30_percent_off_still_converges(m2, disturbance_model):
                  rules=StopRules(max_cycles=150))
     assert result.n_converged == 1
     assert result.outcomes[0].truth_error < StopRules().tolerance
+
+
+def test_curvature_disturbance_waits_for_a_catheter_long_enough(m2, tmp_path):
+    """Tip noise maps to curvature as 2 sigma / l^2: no curvature estimate from a short catheter."""
+    ctrl = MpcController(m2, MpcSettings(horizon=10))
+    log = tmp_path / "cycles.csv"
+    run(ModelRig(wrong_plant(m2, 1.3), seed=5, noise_m=0.2e-3), ctrl, Reference.targets(TARGET),
+        log=log, rules=StopRules(max_cycles=30))
+    steps = pd.read_csv(log).query("mode == 'mpc'")
+    short = steps["info_l_m"] < ctrl.settings.curvature_min_length
+    assert short.any() and (~short).any()
+    assert (steps.loc[short, "info_disturbance_kappa_per_m"] == 0.0).all()
+    assert (steps.loc[~short, "info_disturbance_kappa_per_m"] != 0.0).all()

@@ -92,6 +92,9 @@ class MpcSettings(ParamSet):
                                     bounds=(0.0, 1.0), open_lower=True)
     disturbance_model: str = param("curvature", "", "curvature (an offset on the model's "
                                    "curvature) | output (an offset on the tip)")
+    curvature_min_length: float = param(10e-3, "m", "the curvature disturbance is estimated "
+                                        "only from tips of a catheter at least this long",
+                                        bounds=(0.0, 1.0), edge_unit="mm")
     length_source: str = param("observed", "", "observed (the catheter length of the observed "
                                "tip, inverse CC, with the executor's as the prediction between "
                                "observations) | executor (the executor's estimate only)")
@@ -244,6 +247,7 @@ class MpcController:
         self._l_obs = None      # the observed length of the last cycle (None: not observed)
         self._length_offset = 0.0
         self._grow_sign = 0     # direction of the last grow cycle's insertion (0: none yet)
+        self._kappa_seen = False
 
     def describe(self) -> dict:
         return {"name": self.name, "settings": self.settings.to_dict(),
@@ -257,6 +261,7 @@ class MpcController:
         self.disturbance_ = np.zeros(2)
         self.curvature_disturbance_ = 0.0
         self._seen = False
+        self._kappa_seen = False
         self._last = None
         self._moved = None
         self._l_hat = None
@@ -396,10 +401,16 @@ class MpcController:
             return Decision(command, "align", None, info)
 
         if observation.valid:
-            if s.disturbance_model == "curvature" and math.isfinite(kappa_obs):
+            # the curvature read off a tip is ill-conditioned on a short catheter (tip noise
+            # sigma maps to about 2 sigma / l^2: 100 1/m at 2 mm for 0.2 mm): below
+            # curvature_min_length the output offset alone corrects (on vision-sim the estimate
+            # from the first seen tips was -160 1/m and two targets stalled 15-21 mm away)
+            if (s.disturbance_model == "curvature" and math.isfinite(kappa_obs)
+                    and x0[0] >= s.curvature_min_length):
                 raw_k = kappa_obs - float(self.prediction.curvature(x0, P, params))
-                if not self._seen:
+                if not self._seen or not self._kappa_seen:
                     self.curvature_disturbance_ = raw_k
+                    self._kappa_seen = True
                 else:
                     self.curvature_disturbance_ += s.disturbance_gain * (
                         raw_k - self.curvature_disturbance_)
