@@ -104,6 +104,22 @@ def _check_report_against_files(out: Path) -> dict:
             seen.add(name)
         assert seen == set(runs), f"{title}: rows for {sorted(seen)}, runs {runs}"
         checked[kind] = len(seen)
+    # the bench's table against bench.csv
+    rows = next((r for t, r in tables.items() if t.startswith("Bench")), None)
+    if rows is not None and (out / "bench" / "bench.csv").exists():
+        bench = pd.read_csv(out / "bench" / "bench.csv")
+        bench = bench[bench["status"] == "ok"]
+        header = rows[0]
+        for row in rows[1:]:
+            if row[0] not in set(bench["protocol"]):
+                continue            # the paired-differences table follows under the same heading
+            part = bench[(bench["protocol"] == row[0]) & (bench["controller"] == row[1])]
+            assert int(row[2]) == len(part)
+            cell = row[header.index("truth MAE [mm] median")]
+            _close(cell, part["truth_mae_mm"].median(), 3, f"bench {row[:2]}")
+            _close(row[header.index("converged [%]")], 100 * part["converged_frac"].mean(), 1,
+                   f"bench {row[:2]}")
+        checked["bench"] = len(rows) - 1
     return checked
 
 
