@@ -213,11 +213,12 @@ def test_small_run_report_matches_its_files_and_resumes(tmp_path, capsys):
     log = capsys.readouterr().out
     assert log.count("skipped") == 4 and " ran " not in log    # identification, errata, 2 targets
 
-    metrics = out / "target" / "switching" / "metrics.json"
-    metrics.write_text(metrics.read_text().replace('"n_converged"', '"n_converged" ', 1))
+    errata = out / "errata" / "errata.json"       # an edited output: only its step runs again
+    errata.write_text(errata.read_text().replace('"number"', '"number" ', 1))
     assert main(args) == 0
     log = capsys.readouterr().out
-    assert re.search(r"target/switching\s+ran", log)
+    assert re.search(r"errata\s+ran", log)
+    assert re.search(r"target/switching\s+skipped", log)
     assert re.search(r"target/open-loop-kinematics\s+skipped", log)
     _check_report_against_files(out)
 
