@@ -1,8 +1,9 @@
 # `mammobot-oc reproduce`: what one run of the paper's study on the simulated rig contains.
-# One section per size: `default` (a few minutes on 2 cores), `quick` (`--quick`, about a minute),
-# `full` (`--full`: the paper's sizes, every controller on every experiment; about half an hour on
-# 2 cores). `--config FILE.yaml --section NAME` runs your own section (same keys; an unknown key
-# is an error). Lengths carry their unit; see mammobot_oc/experiments/reproduce/config.py.
+# One section per size: `default` (about 8 CPU-minutes: 4-5 minutes on 2 idle cores), `quick`
+# (`--quick`, about 2 CPU-minutes), `full` (`--full`: the paper's 16 targets, every controller on the
+# trajectories, a larger bench; roughly 30 CPU-minutes). `--config FILE.yaml --section NAME` runs
+# your own section (same keys; an unknown key is an error). Lengths carry their unit; see
+# mammobot_oc/experiments/reproduce/config.py and controllers/README.md.
 
 default:
   grid: [2, 2]                 # targets across x along insertion, spread over the paper's 60 x 20 mm grid
