@@ -379,7 +379,7 @@ def _reading_trajectory(run: _Run, kind: str, name: str, r: dict, paper: dict) -
     if "iterations" in paper:
         words = _ratio_words(float(m["iterations"]), float(paper["iterations"]), "cycles", 0)
         parts.append(f"iterations: {words}")
-        if m["iterations"] > paper["iterations"] and run.tolerance_mm is not None:
+        if m["iterations"] > 1.25 * paper["iterations"] and run.tolerance_mm is not None:
             parts.append(f"each of our {m['n_targets']} steps ends only when the tip is "
                          f"within {fmt(run.tolerance_mm, 2)} mm, so the count grows with the "
                          f"number of steps and the tolerance, which the paper does not give")
