@@ -227,6 +227,24 @@ def test_a_left_behind_thread_and_an_uncaught_error_are_caught(tmp_path):
     assert res.uncaught and res.outcome == "error" and "TypeError" in res.exception
 
 
+def test_a_rig_that_does_not_open_is_an_open_failure(tmp_path, monkeypatch):
+    import mammobot_oc.rig as rig_module
+    from mammobot_oc.hardware.errors import CommError
+
+    class Unopenable:
+        emulator = None
+
+        def __enter__(self):
+            raise CommError("read status_return_level of ID 1: no status packet")
+
+        def __exit__(self, *exc):
+            pass
+    monkeypatch.setattr(rig_module, "load_rig", lambda *a, **k: Unopenable())
+    res = run_episode(_plan("none", {}), tmp_path)
+    assert res.outcome == "open_failed" and not res.uncaught and not res.unsafe_end
+    assert res.lost_rows == 0 and "did not open" in res.exception
+
+
 def test_bus_history_outside_the_range_or_a_big_step_is_a_violation():
     from mammobot_oc.hardware.emulator import WriteEvent
     hw = cp.campaign_hardware("emulator")

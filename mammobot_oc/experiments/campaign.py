@@ -632,6 +632,8 @@ class EpisodeResult:
 
     @property
     def unsafe_end(self) -> bool:
+        if self.outcome == "open_failed":
+            return False         # nothing ran; the rig's own cleanup vented (DynamixelExecutor.open)
         cut = self.plan.fault in CUT_KINDS
         at_stop_bad = (not self.finished) and self.safe_at_stop is False and not cut
         return at_stop_bad or not self.safe_after_close or \
@@ -748,7 +750,7 @@ def run_episode(plan: EpisodePlan, out: str | Path, *, hooks: dict | None = None
     old_level = package.level
     if package.getEffectiveLevel() > logging.INFO:
         package.setLevel(logging.INFO)
-    exception, raised, uncaught, operator = "", False, False, False
+    exception, raised, uncaught, operator, open_failed = "", False, False, False, False
     outcome_reason, n_outcomes, safe_at_stop, safe_after, detail = "", 0, None, False, ""
     violations: list[str] = []
     tap = observer = view = solver = None
@@ -812,8 +814,16 @@ def run_episode(plan: EpisodePlan, out: str | Path, *, hooks: dict | None = None
         ctrl_c.disarm()
         if tap is not None:
             tap.join()
+        from ..hardware.errors import HardwareError
+        from ..rig.errors import RigError
         if isinstance(exc, KeyboardInterrupt) and not ctrl_c.fired:
             operator = True
+        elif tap is None and isinstance(exc, (HardwareError, RigError)):
+            # the rig did not open (before any fault: e.g. the emulator's process starved past
+            # the packet timeouts on a loaded machine): the toolbox's own one-line error; no
+            # cycle ran, so no row can be lost; counted apart (open_failures)
+            open_failed = True
+            exception = f"the rig did not open: {type(exc).__name__}: {exc}"
         else:
             uncaught = True
             exception = (exception + " / " if exception else "") + \
@@ -826,6 +836,8 @@ def run_episode(plan: EpisodePlan, out: str | Path, *, hooks: dict | None = None
         file_handler.close()
     applied = tap.applied if tap is not None else 0
     lost, rows, last_reason, present = _check_rows(cycles_path, applied, raised, n_outcomes)
+    if open_failed:
+        lost, present = 0, True
     stopped = raised or (tap is not None and tap.inner.state == "faulted") or \
         outcome_reason == "executor not ready"
     if stopped:
@@ -839,6 +851,8 @@ def run_episode(plan: EpisodePlan, out: str | Path, *, hooks: dict | None = None
     fired = any(getattr(o, "fired", False) for o in (tap, observer, view, solver)) or ctrl_c.fired
     if uncaught:
         outcome = "error"
+    elif open_failed:
+        outcome = "open_failed"
     elif not stopped:
         outcome = "finished"
     else:
@@ -866,6 +880,7 @@ class CampaignResult:
         lines = [f"campaign seed {s['seed']}: {s['episodes']} episodes in {s['wall_s']:.0f} s "
                  f"({s['workers']} worker(s))"]
         lines += [f"  {k:22s} {s[k]}" for k in SUMMARY_KEYS]
+        lines.append(f"  {'open_failures':22s} {s.get('open_failures', 0)}  (the rig did not open; no cycle ran)")
         lines.append("  fault                  episodes  fired  finished  safe_stops  problems")
         for kind, m in s["mix"].items():
             lines.append(f"  {kind:22s} {m['episodes']:8d} {m['fired']:6d} {m['finished']:9d} "
@@ -903,6 +918,7 @@ def summarize(rows: list[dict], *, seed: int, planned: int, wall_s: float, worke
         "episodes": len(rows),
         "finished": count(lambda r: r["outcome"] == "finished"),
         "safe_stops": count(lambda r: r["outcome"] == "safe_stop"),
+        "open_failures": count(lambda r: r["outcome"] == "open_failed"),
         "limit_violations": sum(int(r["limit_violations"]) for r in rows),
         "unsafe_ends": count(lambda r: int(r["unsafe_end"])),
         "lost_rows": sum(int(r["lost_rows"]) for r in rows),
