@@ -151,6 +151,9 @@ def test_restart_skips_finished_runs_and_redoes_partial_ones(tmp_path, near_targ
     partial = out / "runs" / bench_runs(bigger)[1].run_id
     partial.mkdir(parents=True)
     (partial / "cycles.csv").write_text("cycle,target\n0,0\n")
+    report = run_bench(bigger, out=out, workers=1, progress=False, execute=False)
+    assert (report.ran, report.skipped, len(report.table)) == (0, 1, 1)
+    assert report.summary["n_runs"] == 2 and not (partial / "run.json").exists()
     lines = []
     second = run_bench(bigger, out=out, workers=1, progress=lines.append)
     assert (second.ran, second.skipped) == (1, 1)

@@ -42,6 +42,9 @@ def register(sub) -> None:
     p.add_argument("--rig", metavar="FILE", help="rig YAML or shipped name (default sim)")
     p.add_argument("--model", metavar="params.yaml",
                    help="identification result (default: fit the shipped dataset)")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: write bench.csv, summary.json and figures/ of the runs "
+                        "finished so far")
     p.add_argument("--no-progress", action="store_true", help="no progress lines")
     p.set_defaults(func=run)
 
@@ -96,7 +99,7 @@ def _run(args) -> int:
     config = load_bench_config(args.config, **{k: v for k, v in overrides.items()
                                                if v is not None})
     result = run_bench(config, out=args.out, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.no_progress)
+                       progress=not args.no_progress, execute=not args.report_only)
     print(result.text())
     print(f"wrote {args.out}/ (bench.csv, summary.json, bench.yaml, figures/, runs/): "
           f"{result.ran} runs now, {result.skipped} finished before")

@@ -379,7 +379,7 @@ def _run_dask(tasks, workers: int | None, scheduler: str, on_done) -> None:
 
 # ------------------------------------------------------------------------------ the bench
 def run_bench(config: BenchConfig, *, out, workers: int | None = None,
-              scheduler: str | None = None, progress=True) -> BenchResult:
+              scheduler: str | None = None, progress=True, execute: bool = True) -> BenchResult:
     """Run (or resume) the bench ``config`` into the folder ``out``.
 
     Parameters
@@ -398,6 +398,9 @@ def run_bench(config: BenchConfig, *, out, workers: int | None = None,
         ``None``: the local process pool. Dask is imported only here.
     progress : bool or callable
         One line per finished run on stderr (a callable gets the lines instead).
+    execute : bool
+        ``False``: run nothing, only assemble ``bench.csv``, ``summary.json`` and the figures
+        from the runs finished so far (a report on a bench still running or stopped early).
     """
     if not isinstance(config, BenchConfig):
         raise BenchError(f"run_bench: expected a BenchConfig, got {type(config).__name__}")
@@ -427,6 +430,8 @@ def run_bench(config: BenchConfig, *, out, workers: int | None = None,
         else:
             records[run.index] = record
     skipped = len(records)
+    if not execute:
+        pending = []
     # whole samples finish in turn: the controllers and protocols of one (sample, seed) side by
     # side, so a bench stopped early holds complete pairs of the first samples
     pending.sort(key=lambda t: (t["run"]["sample"], t["run"]["seed"], t["run"]["protocol"],
