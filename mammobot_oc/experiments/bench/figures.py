@@ -19,6 +19,15 @@ def _ok(table: pd.DataFrame) -> pd.DataFrame:
     return table[table["status"] == "ok"]
 
 
+def _log_scale(metric: str, data) -> bool:
+    """Errors on a log axis when they span more than a decade (a run that never converged sits
+    tens of mm above sub-mm ones) and are all positive."""
+    values = np.concatenate([np.asarray(d, float) for d in data]) if len(data) else np.array([])
+    values = values[np.isfinite(values)]
+    return (metric.endswith("_mm") and len(values) > 0 and bool(np.all(values > 0))
+            and values.max() > 10 * values.min())
+
+
 def fig_distributions(table: pd.DataFrame, controllers, protocols,
                       metrics=tuple(FIGURE_METRICS)) -> Figure:
     """One panel per (metric, protocol): a box per controller with every run as a dot."""
@@ -38,6 +47,8 @@ def fig_distributions(table: pd.DataFrame, controllers, protocols,
             for k in present:
                 ax.plot(k + rng.uniform(-0.12, 0.12, len(data[k])), data[k], "o", ms=3.5,
                         alpha=0.7, color=_COLORS[k % len(_COLORS)])
+            if _log_scale(metric, data):
+                ax.set_yscale("log")
             ax.set_xticks(range(len(controllers)), controllers)
             ax.set_xlim(-0.6, len(controllers) - 0.4)
             ax.set_ylabel(FIGURE_METRICS.get(metric, metric))
@@ -63,9 +74,13 @@ def fig_paired(table: pd.DataFrame, baseline: str, other: str, protocols,
             pairs = pd.concat([a.rename("a"), b.rename("b")], axis=1, join="inner").dropna()
             ax.plot(pairs["a"], pairs["b"], "o", ms=4, alpha=0.75, color="tab:orange")
             if len(pairs):
-                lo = float(min(pairs.min().min(), 0.0))
-                hi = float(pairs.max().max()) * 1.05 or 1.0
+                log = _log_scale(metric, [pairs.to_numpy(float).ravel()])
+                lo = float(pairs.min().min()) / 1.3 if log else float(min(pairs.min().min(), 0.0))
+                hi = float(pairs.max().max()) * (1.3 if log else 1.05) or 1.0
                 ax.plot([lo, hi], [lo, hi], "k--", lw=0.8)
+                if log:
+                    ax.set_xscale("log")
+                    ax.set_yscale("log")
                 ax.set_xlim(lo, hi)
                 ax.set_ylim(lo, hi)
             label = FIGURE_METRICS.get(metric, metric)
