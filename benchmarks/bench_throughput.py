@@ -32,6 +32,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=4, help="twin samples, vision off")
     parser.add_argument("--vision-samples", type=int, default=1, help="twin samples, vision on")
+    parser.add_argument("--first-sample", type=int, default=1,
+                        help="first twin sample (default 1: sample 0's slow twin cannot outgrow "
+                             "the shipped set-back and only spends cycles)")
     parser.add_argument("--max-targets", type=int, default=1)
     parser.add_argument("--perturbations", help="perturbation profiles (YAML)")
     parser.add_argument("--out", help="keep the benches here (default: a temporary folder)")
@@ -39,12 +42,14 @@ def main() -> None:
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench-throughput-"))
     print(f"load average before: {os.getloadavg()[0]:.1f} (1 min), {os.cpu_count()} CPUs; "
           f"benches in {root}")
+    # the shipped bench.yaml's perturbations unless --perturbations FILE
     extra = {"perturbations": args.perturbations} if args.perturbations else {}
     for label, rig, samples in (("vision off (sim)", "sim", args.samples),
                                 ("vision on (vision-sim)", "vision-sim", args.vision_samples)):
         if samples < 1:
             continue
         config = load_bench_config(protocols=["target"], samples=samples, rig=rig,
+                                   first_sample=args.first_sample,
                                    max_targets=args.max_targets, **extra)
         t1, r1 = timed(config, root / f"{rig}-w1", 1)
         t2, r2 = timed(config, root / f"{rig}-w2", 2)
