@@ -42,7 +42,6 @@ def main() -> None:
     root = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench-throughput-"))
     print(f"load average before: {os.getloadavg()[0]:.1f} (1 min), {os.cpu_count()} CPUs; "
           f"benches in {root}")
-    # the shipped bench.yaml's perturbations unless --perturbations FILE
     extra = {"perturbations": args.perturbations} if args.perturbations else {}
     for label, rig, samples in (("vision off (sim)", "sim", args.samples),
                                 ("vision on (vision-sim)", "vision-sim", args.vision_samples)):

@@ -11,7 +11,7 @@ bench:
   rig: sim
   targets: null                   # CSV x_mm, y_mm for the target protocol; null: the 16-target grid
   max_targets: null               # only the first N reference points of each protocol (quick looks)
-  perturbations: perturbations.yaml  # twin perturbation profiles (controllers/perturbations.yaml); null: none
+  perturbations: null             # twin perturbation profiles (YAML, or shipped: controllers/perturbations.yaml); null: none
   twin_params: null               # base of the draws; null: the rig's twin
   model: null                     # params.yaml of `mammobot-oc identify`; null: fit the shipped sweep
   model_name: null

@@ -32,11 +32,10 @@ def near_target(tmp_path):
 def test_shipped_bench_file_loads_and_overrides_apply():
     config = load_bench_config()
     assert config.controllers == ("switching", "mpc") and set(config.protocols) >= {"target"}
-    # the shipped bench runs against the shipped perturbation profiles (a path beside it)
-    from mammobot_oc.rig import load_perturbations
-    assert Path(config.perturbations).is_absolute()
-    assert load_perturbations(config.perturbations) == load_perturbations("shipped")
-    assert load_bench_config(perturbations=None).perturbations is None
+    # no perturbations unless asked for; "shipped" stays a name, a file becomes absolute
+    assert config.perturbations is None
+    assert load_bench_config(perturbations="shipped").perturbations == "shipped"
+    assert Path(load_bench_config(perturbations="p.yaml").perturbations).is_absolute()
     small = load_bench_config(samples=4, seeds=[0, 1], controllers=["mpc", "switching"],
                               protocols=["square"], max_targets=2)
     assert (small.samples, small.seeds, small.controllers, small.protocols, small.max_targets) \
@@ -197,8 +196,8 @@ def test_pool_and_dask_give_the_same_table(tmp_path):
     # the bench: 2 controllers x 1 protocol x 4 samples (first grid target of each)
     # with the shipped perturbations on: stalls, set-back, noise and dropouts are drawn from the
     # rig seed alone, so the workers agree
-    config = load_bench_config(protocols=["target"], samples=4, max_targets=1)
-    assert config.perturbations is not None
+    config = load_bench_config(protocols=["target"], samples=4, max_targets=1,
+                               perturbations="shipped")
     table = _pool_and_dask(tmp_path, config)
     assert len(table) == 8 and table["sample"].tolist() == [0, 1, 2, 3] * 2
     summary = json.loads((tmp_path / "dask" / "summary.json").read_text())
