@@ -589,8 +589,8 @@ def _fds() -> set[str]:
         return set()
 
 
-def _leaks(threads_before, children_before, fds_before, wait_s: float = LEAK_WAIT_S) -> dict:
-    deadline = time.monotonic() + wait_s
+def _leaks(threads_before, children_before, fds_before, wait_s: float | None = None) -> dict:
+    deadline = time.monotonic() + (LEAK_WAIT_S if wait_s is None else wait_s)
     while True:
         threads = [t for t in threading.enumerate() if t not in threads_before and t.is_alive()]
         children = _children() - children_before
