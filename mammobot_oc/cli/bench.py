@@ -72,21 +72,9 @@ def _positive(text: str) -> int:
 
 
 def run(args) -> int:
-    import signal
-
-    def terminate(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    # a background job inherits SIGINT ignored: restore it, and let SIGTERM stop the same way
-    old = {signal.SIGINT: signal.getsignal(signal.SIGINT),
-           signal.SIGTERM: signal.getsignal(signal.SIGTERM)}
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, terminate)
-    try:
+    from ._signals import interruptible
+    with interruptible():
         return _run(args)
-    finally:
-        for signum, handler in old.items():
-            signal.signal(signum, handler)
 
 
 def _run(args) -> int:

@@ -55,17 +55,12 @@ def _kinds(known):
 
 
 def run(args) -> int:
-    import signal
-
     from ..experiments.campaign import FAULT_KINDS, SUMMARY_KEYS, run_campaign
-    old = signal.getsignal(signal.SIGINT)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
+    from ._signals import interruptible
+    with interruptible(sigterm=False):
         result = run_campaign(args.episodes, args.seed, args.out, workers=args.workers,
                               kinds=args.kinds or FAULT_KINDS, progress=not args.no_progress,
                               fresh=args.fresh)
-    finally:
-        signal.signal(signal.SIGINT, old)
     print(result.table())
     print(f"wrote {args.out}/ (summary.json, episodes.csv, episodes/NNNN/)")
     if result.summary.get("interrupted"):

@@ -83,32 +83,10 @@ def _positive(text: str) -> int:
     return value
 
 
-def _interruptible():
-    """Ctrl-C (SIGINT) and SIGTERM both end the run through the runner's safe stop.
-
-    A job started in the background by a non-interactive shell inherits SIGINT ignored; the
-    experiment restores it, so ``kill -INT`` stops it as Ctrl-C does. Returns the old handlers.
-    """
-    import signal
-
-    def terminate(signum, frame):
-        raise KeyboardInterrupt(f"signal {signum}")
-
-    old = {signal.SIGINT: signal.getsignal(signal.SIGINT),
-           signal.SIGTERM: signal.getsignal(signal.SIGTERM)}
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    signal.signal(signal.SIGTERM, terminate)
-    return old
-
-
 def run(args) -> int:
-    import signal
-    old = _interruptible()
-    try:
+    from ._signals import interruptible
+    with interruptible():
         return _run(args)
-    finally:
-        for signum, handler in old.items():
-            signal.signal(signum, handler)
 
 
 def _run(args) -> int:

@@ -55,14 +55,9 @@ def _count(minimum: int):
 
 
 def run(args) -> int:
-    from .experiment import _interruptible
-    import signal
-    old = _interruptible()
-    try:
+    from ._signals import interruptible
+    with interruptible():
         return _run(args)
-    finally:
-        for signum, handler in old.items():
-            signal.signal(signum, handler)
 
 
 def _run(args) -> int:
