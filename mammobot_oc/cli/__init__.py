@@ -68,11 +68,19 @@ def _exit_process(code: int) -> None:
         sys.stdout.flush()
         sys.stderr.flush()
     finally:
+        # a SIGINT that came during a flush whose write completed in parts has run only the C-level
+        # handler; CPython runs the Python one at its next check, which os._exit would pre-empt.
+        # A call of a Python function is such a check (at the function's start).
+        _run_pending_signal_handlers()
         if caught and code != 130:
             code = 130
             with contextlib.suppress(OSError):
                 os.write(2, b"mammobot-oc: interrupted\n")
         os._exit(code)
+
+
+def _run_pending_signal_handlers() -> None:
+    """Nothing: calling it lets CPython run the signal handlers that are due."""
 
 
 def _run(args) -> int:
