@@ -156,8 +156,9 @@ _F_SETPIPE_SZ = 1031          # Linux fcntl: set a pipe's capacity
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="pipe capacity is set via fcntl "
                     "on Linux")
+@pytest.mark.parametrize("inherited", ["default", "ignored"])
 @pytest.mark.parametrize("after", ["fitting M1", "MC: MAE"])
-def test_ctrl_c_exits_130_wherever_it_lands(tmp_path, user_csv, after):
+def test_ctrl_c_exits_130_wherever_it_lands(tmp_path, user_csv, after, inherited):
     # SIGINT during a fit, and after the last fit (writing the outputs, printing the tables, the
     # end of main, the exit): always 130 with a message, never a traceback or a death by signal.
     # Deterministic without timing: stdout is a pipe of 4 KiB that is not read until the signal
@@ -170,7 +171,11 @@ def test_ctrl_c_exits_130_wherever_it_lands(tmp_path, user_csv, after):
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from mammobot_oc.cli import main; "
                              "sys.exit(main())", "identify", "--out", str(tmp_path / "o"),
                              "--data", str(user_csv), "--no-figure", "--folds", "0", "--details"],
-                            stdout=write_end, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=write_end, stderr=subprocess.PIPE, text=True, env=env,
+                            # a job started in the background inherits SIGINT ignored (so did this
+                            # test's child after an earlier test of the suite left it so)
+                            preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+                            if inherited == "ignored" else None)
     os.close(write_end)
     try:
         for line in proc.stderr:

@@ -65,6 +65,14 @@ def _config(args):
 
 
 def run(args) -> int:
+    # a job started in the background inherits SIGINT ignored: Ctrl-C and kill -INT must still
+    # end the run with the finished fits written and exit 130, as for the other long commands
+    from ._signals import interruptible
+    with interruptible(sigterm=False):
+        return _run(args)
+
+
+def _run(args) -> int:
     config = _config(args)
 
     def progress(message: str) -> None:
