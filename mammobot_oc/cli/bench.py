@@ -8,6 +8,7 @@ __all__ = ["register", "run"]
 
 
 def register(sub) -> None:
+    from ._values import count
     p = sub.add_parser(
         "bench", help="compare controllers over twin samples (process pool or Dask)",
         description="Run every controller on every protocol over twin samples (the twin's "
@@ -20,7 +21,7 @@ def register(sub) -> None:
     p.add_argument("--config", metavar="FILE.yaml",
                    help="bench settings (section bench; default: controllers/bench.yaml)")
     p.add_argument("--out", default="results/bench", metavar="DIR")
-    p.add_argument("--workers", type=_positive, metavar="N",
+    p.add_argument("--workers", type=count(1), metavar="N",
                    help="worker processes (default: the CPU count; 1: in this process)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run on Dask: 'local' (a LocalCluster of --workers processes) or a "
@@ -29,10 +30,10 @@ def register(sub) -> None:
                    help="controller (repeat; the first is the baseline)")
     p.add_argument("--protocol", action="append", metavar="NAME",
                    help="protocol: target, square, circle, phantom (repeat)")
-    p.add_argument("--samples", type=_positive, metavar="N", help="number of twin samples")
+    p.add_argument("--samples", type=count(1), metavar="N", help="number of twin samples")
     p.add_argument("--first-sample", type=_count, metavar="K", help="first twin sample index")
     p.add_argument("--seeds", type=_count, nargs="+", metavar="SEED", help="bench seeds")
-    p.add_argument("--max-targets", type=_positive, metavar="N",
+    p.add_argument("--max-targets", type=count(1), metavar="N",
                    help="only the first N reference points of each protocol")
     p.add_argument("--targets", metavar="FILE.csv", help="targets (x_mm, y_mm) of the target "
                                                          "protocol instead of the grid")
@@ -57,17 +58,6 @@ def _count(text: str) -> int:
         value = -1
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
-    return value
-
-
-def _positive(text: str) -> int:
-    import argparse
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
 
 

@@ -9,6 +9,7 @@ __all__ = ["register", "run"]
 
 
 def register(sub) -> None:
+    from ._values import count
     from ..control import controller_names
     from ..experiments import EXPERIMENTS
     p = sub.add_parser(
@@ -46,7 +47,7 @@ def register(sub) -> None:
     p.add_argument("--twin-sample", type=_twin_sample, metavar="N",
                    help="draw the twin's uncertain parameters (sample_twin_params(N)) around "
                         "--twin-params or the rig's twin")
-    p.add_argument("--max-targets", type=_positive, metavar="N",
+    p.add_argument("--max-targets", type=count(1), metavar="N",
                    help="run only the first N reference points")
     p.add_argument("--no-progress", action="store_true", help="no progress output")
     p.set_defaults(func=run)
@@ -70,17 +71,6 @@ def _twin_sample(text: str) -> int:
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"--twin-sample must be a non-negative integer, got "
                                          f"{text!r}") from None
-
-
-def _positive(text: str) -> int:
-    import argparse
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
 def run(args) -> int:
