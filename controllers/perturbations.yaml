@@ -18,6 +18,9 @@ setback:                    # sheath set-back (twin): the tip inverts back after
   mean: 2.75 mm             # trace: 2-3.5 mm per zig-zag ...
   spread: 0.75 mm           # ... uniform in mean +- spread
   duration: 0.5 s           # assumption: within the first half of the 1 s low-pressure phase
+  max_fraction: 0.8         # assumption: the largest set-back is at most 0.8 of what the growth phase
+                            # before could evert (the prototype re-everted it); a slower twin sample
+                            # sets back proportionally less (the nominal twin's 4.4 mm phase: unscaled)
 spread:                     # per-run spread over the twin's parameters (drawn once per run)
   friction_cv: 0.3          # assumption: log-normal factor on tendon.mu and axial.tail_mu (PHYSICS mu 0.05-0.3)
   creep_cv: 0.3             # assumption: log-normal factor on axial.roller_grip (insertion creep)

@@ -126,6 +126,35 @@ def test_sheath_sets_back_in_each_low_phase_and_regrows(params):
     np.testing.assert_allclose(back[0], per_cycle, atol=LENGTH_TOL_M)   # never below zero length
 
 
+@pytest.mark.parametrize("growth_rate", [0.1e-6, 0.06e-6])
+def test_a_slow_growing_twin_sets_back_less_and_still_grows(params, growth_rate):
+    # the trace's 2-3.5 mm set-back on a twin whose 1 s growth phase can evert only 3 or 1.8 mm:
+    # unscaled it would take back all a high phase regrows; scaled, the largest set-back is
+    # max_fraction of the phase's capacity, so every zig-zag keeps a net growth
+    mean, spread, n = 2.75e-3, 0.75e-3, 60
+    slow = params.with_values({"axial.growth_rate": growth_rate})
+    setback = SheathSetback(mean=mean, spread=spread, duration=0.5, max_fraction=0.8)
+    twin = Twin(slow, seed=5, perturbations=TwinPerturbations(setback=setback))
+    high, low, _ = _growth_cycles(twin, n)
+    capacity = growth_rate * (P_HIGH - slow.axial.p_threshold) * 1.0      # one 1 s growth phase
+    scale = min(1.0, setback.max_fraction * capacity / (mean + spread))
+    back = (high - low)[4:]                        # the first cycles are clipped at zero length
+    assert np.all(back >= (mean - spread) * scale - LENGTH_TOL_M)
+    assert np.all(back <= (mean + spread) * scale + LENGTH_TOL_M)
+    assert np.all(back <= setback.max_fraction * capacity + LENGTH_TOL_M)
+    # every zig-zag grows: the high point rises by the feed of a cycle, or, where the sheath
+    # lags its feed, by at least what the capacity leaves after the largest set-back
+    per_cycle = slow.axial.feed_ratio * FEED_RAD * slow.drive.channel_per_rad
+    least = min(per_cycle, (1.0 - setback.max_fraction) * capacity)
+    assert np.all(np.diff(high) >= least - LENGTH_TOL_M * n)
+    # the same set-back unscaled (max_fraction 1 and a capacity below the draws) stops growth
+    if capacity < mean - spread:
+        stuck = Twin(slow, seed=5, perturbations=TwinPerturbations(
+            setback=SheathSetback(mean=mean, spread=spread, duration=0.5, max_fraction=1.0)))
+        _, low_stuck, _ = _growth_cycles(stuck, n)
+        assert low_stuck[-1] < low[-1]
+
+
 def test_parameter_spread_is_per_run_seeded_and_mean_one(params):
     spread = ParameterSpread(friction_cv=0.3, creep_cv=0.3, backlash=0.05e-3)
     twin = Twin(params, seed=4, perturbations=TwinPerturbations(spread=spread))

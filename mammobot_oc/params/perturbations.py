@@ -60,6 +60,10 @@ class SheathSetback(ParamSet):
     duration: float = param(0.5, "s", "time over which the set-back happens after the pressure drop",
                             bounds=(0.0, 10.0), open_lower=True, edge_unit="s",
                             source="assumption: within the first half of a 1 s low phase")
+    max_fraction: float = param(0.8, "1", "largest set-back (mean + spread) as a fraction of what "
+                                "the growth phase before the drop could evert; a twin drawn slower "
+                                "sets back proportionally less", bounds=(0.0, 1.0), open_lower=True,
+                                source="assumption: the traced prototype re-everted its set-back")
 
     def check_consistency(self) -> list[str]:
         if self.spread > self.mean:

@@ -143,6 +143,7 @@ class Twin:
         self._stall_until = -math.inf    # end of the present growth stall (twin time, s)
         self._setback_left = 0.0         # set-back still to come in this low phase (m)
         self._setback_rate = 0.0         # its speed (m/s)
+        self._high_capacity = 0.0        # what the present / last growth phase could evert (m)
         self._state = self._assemble(pressure=0.0, stalled=False)
         return self._state
 
@@ -184,7 +185,7 @@ class Twin:
         if self._feed_lost:
             # retracting the channel past the slipped material leaves nothing slipped
             self._feed_lost = min(self._feed_lost, max(self._channel_out, 0.0))
-        self._sheath_setback(pressure, ax.p_threshold, dt)
+        self._sheath_setback(pressure, ax, dt)
         self._last_pressure = pressure
         contact = min(self._sheath_length, max(self._catheter_length, 0.0))
         drag = insertion_drag(pressure, contact, prm.catheter.r_c, ax.tail_mu, self._tip_angle)
@@ -226,6 +227,7 @@ class Twin:
         self._tendon_out = float(tendon_displacement)
         self._roll = float(roll)
         self._feed_lost = self._setback_left = 0.0      # the posed sheath is all everted feed
+        self._high_capacity = 0.0
         self._last_pressure = pressure
         self._state = self._assemble(pressure=pressure, stalled=False)
         return self._state
@@ -246,16 +248,29 @@ class Twin:
                 self._stall_until = self._t + duration
         return self._t < self._stall_until
 
-    def _sheath_setback(self, pressure: float, p_threshold: float, dt: float) -> None:
-        """The tip inverting back after the pressure drops (a perturbation of the low phase)."""
+    def _sheath_setback(self, pressure: float, ax, dt: float) -> None:
+        """The tip inverting back after the pressure drops (a perturbation of the low phase).
+
+        The draw is uniform in ``mean +- spread``, scaled down where the growth phase before the
+        drop could not have re-everted the largest set-back: ``mean + spread`` is at most
+        ``max_fraction`` of that phase's eversion capacity (growth speed x time above the
+        threshold). The traced prototype re-everted its set-back every zig-zag; a twin drawn with
+        a slower growth would otherwise lose more per low phase than it can regrow, and never grow.
+        """
         setback = self.perturbations.setback
         if not setback.active:
             return
-        if pressure > p_threshold:
+        if pressure > ax.p_threshold:
+            if self._last_pressure <= ax.p_threshold:    # a growth phase starts
+                self._high_capacity = 0.0
+            self._high_capacity += ax.growth_rate * (pressure - ax.p_threshold) * dt
             self._setback_left = 0.0                     # growth pressure again: no more set-back
             return
-        if self._last_pressure > p_threshold:           # the drop of this zig-zag
-            self._setback_left = setback.mean + setback.spread * self._setback_rng.uniform(-1.0, 1.0)
+        if self._last_pressure > ax.p_threshold:        # the drop of this zig-zag
+            draw = setback.mean + setback.spread * self._setback_rng.uniform(-1.0, 1.0)
+            largest = setback.mean + setback.spread
+            scale = min(1.0, setback.max_fraction * self._high_capacity / largest)
+            self._setback_left = draw * scale
             self._setback_rate = self._setback_left / setback.duration
         if self._setback_left > 0.0:
             step = min(self._setback_left, self._setback_rate * dt)
