@@ -12,10 +12,11 @@ import pandas as pd
 import pytest
 
 from mammobot_oc.cli import main
-from mammobot_oc.experiments.bench import (TABLE_COLUMNS, TIMING_COLUMNS, BenchConfig,
-                                           BenchError, bench_identity, bench_runs,
+from mammobot_oc.experiments.bench import (SUMMARY_METRICS, TABLE_COLUMNS, TIMING_COLUMNS,
+                                           BenchConfig, BenchError, bench_identity, bench_runs,
                                            load_bench_config, paired_differences, rig_seed,
-                                           run_bench, run_status)
+                                           run_bench, run_status, summarize,
+                                           summary_text, unconverged_reasons)
 
 #: the t interval of a mean difference is exact arithmetic on the sample
 STATS_RTOL = 1e-12
@@ -106,6 +107,28 @@ def test_paired_differences_interval_and_win_rate():
     flipped = paired_differences(_table(diffs).iloc[:-1], "target", "switching", "mpc",
                                  "truth_mae_mm", lower_is_better=False)
     assert flipped["n_pairs"] == len(diffs) - 1 and flipped["wins"] == 1
+
+
+def test_why_points_did_not_converge_is_counted_per_run_and_group():
+    metrics = {"targets": [{"converged": False, "stop_reason": "saturated (insert)"},
+                           {"converged": True, "stop_reason": "converged"},
+                           {"converged": False, "stop_reason": "no progress"},
+                           {"converged": False, "stop_reason": "saturated (insert)"},
+                           {"converged": False}]}                  # written before the key
+    assert unconverged_reasons(metrics) == "saturated (insert) x2; no progress x1; unknown x1"
+    assert unconverged_reasons({"targets": [{"converged": True, "stop_reason": "x"}]}) is None
+    table = _table(np.array([0.1, -0.1]))
+    table["unconverged"] = ["saturated (insert) x2; no progress x1", "", "no progress x3", None]
+    table["run_id"] = [f"run{k}" for k in range(len(table))]
+    for metric in SUMMARY_METRICS:
+        if metric not in table:
+            table[metric] = 1.0
+    config = load_bench_config(controllers=["switching", "mpc"], protocols=["target"], samples=2)
+    summary = summarize(table, config, n_runs=4)
+    groups = {g["controller"]: g["unconverged"] for g in summary["groups"]}
+    assert groups == {"switching": {"no progress": 4, "saturated (insert)": 2}, "mpc": {}}
+    assert "not converged, target switching: no progress 4, saturated (insert) 2" in \
+        summary_text(summary)
 
 
 def _fake_finished(task, *, metrics=None):

@@ -23,7 +23,7 @@ METRICS_KEYS = {"experiment", "controller", "rig", "n_targets", "n_converged", "
                 "iterations", "completion_s", "targets"}
 FRAME_KEYS = {"mae_mm", "mae_pct_arc", "sigma_mm", "sigma_pct_arc", "norm_err_pct_diag",
               "mean_sheath_catheter_mm"}
-TARGET_KEYS = {"x_mm", "y_mm", "converged", "cycles", "error_mm", "truth_error_mm"}
+TARGET_KEYS = {"x_mm", "y_mm", "converged", "stop_reason", "cycles", "error_mm", "truth_error_mm"}
 
 
 @pytest.fixture(scope="module")
@@ -106,6 +106,7 @@ def test_metrics_have_exactly_the_issue_keys(small_run):
     assert set(m) == METRICS_KEYS
     assert set(m["vision"]) == FRAME_KEYS and set(m["truth"]) == FRAME_KEYS
     assert all(set(t) == TARGET_KEYS for t in m["targets"])
+    assert [t["stop_reason"] for t in m["targets"]] == [o.reason for o in result.outcomes]
     json.dumps(m, allow_nan=False)
     errs = np.array([o.truth_error for o in result.outcomes]) * 1e3
     np.testing.assert_allclose(m["truth"]["mae_mm"], errs.mean())

@@ -87,7 +87,8 @@ def compute_metrics(result: RunResult, cycles: pd.DataFrame, *, experiment: str,
            "iterations": int(result.cycles),
            "completion_s": _clean(float(sum(o.t_end - o.t_start for o in outcomes))),
            "targets": [{"x_mm": o.target[0] * 1e3, "y_mm": o.target[1] * 1e3,
-                        "converged": bool(o.converged), "cycles": int(o.cycles),
+                        "converged": bool(o.converged), "stop_reason": str(o.reason),
+                        "cycles": int(o.cycles),
                         "error_mm": _clean(o.error * 1e3),
                         "truth_error_mm": _clean(o.truth_error * 1e3)} for o in outcomes]}
     return out

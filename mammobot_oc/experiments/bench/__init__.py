@@ -19,11 +19,11 @@ from .config import (BENCH_FILE, BenchConfig, BenchError, BenchRun, bench_runs,
                      load_bench_config, rig_seed)
 from .figures import bench_figures, fig_distributions, fig_paired
 from .runner import (TABLE_COLUMNS, TIMING_COLUMNS, BenchResult, bench_identity, run_bench,
-                     run_status)
+                     run_status, unconverged_reasons)
 from .summary import PAIRED_METRICS, SUMMARY_METRICS, paired_differences, summarize, summary_text
 
 __all__ = ["BENCH_FILE", "BenchConfig", "BenchError", "BenchRun", "bench_runs",
            "load_bench_config", "rig_seed", "bench_figures", "fig_distributions", "fig_paired",
            "TABLE_COLUMNS", "TIMING_COLUMNS", "BenchResult", "bench_identity", "run_bench",
-           "run_status", "PAIRED_METRICS", "SUMMARY_METRICS", "paired_differences", "summarize",
+           "run_status", "unconverged_reasons", "PAIRED_METRICS", "SUMMARY_METRICS", "paired_differences", "summarize",
            "summary_text"]

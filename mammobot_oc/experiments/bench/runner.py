@@ -42,7 +42,7 @@ from ..metrics import METRIC_KEYS
 from .config import BenchConfig, BenchError, BenchRun, bench_runs
 
 __all__ = ["BenchResult", "run_bench", "bench_identity", "TABLE_COLUMNS", "TIMING_COLUMNS",
-           "run_status"]
+           "run_status", "unconverged_reasons"]
 
 #: Columns that measure the machine, not the controller: left out of the identity check.
 TIMING_COLUMNS = ("wall_s",)
@@ -51,7 +51,7 @@ TIMING_COLUMNS = ("wall_s",)
 TABLE_COLUMNS = (("run_id", "controller", "protocol", "sample", "seed", "rig_seed", "status",
                   "n_targets", "n_converged", "converged_frac", "cycles", "completion_s")
                  + tuple(f"{frame}_{key}" for frame in ("vision", "truth") for key in METRIC_KEYS)
-                 + ("fallbacks", "late_fallbacks") + TIMING_COLUMNS)
+                 + ("fallbacks", "late_fallbacks", "unconverged") + TIMING_COLUMNS)
 
 #: A wall-clock deadline a solve never reaches on a simulated rig (the bound of the MPC setting).
 _NO_DEADLINE = "1000 s"
@@ -207,8 +207,25 @@ def _row(record: dict) -> dict:
             value = m[frame].get(key)
             row[f"{frame}_{key}"] = math.nan if value is None else value
     row.update(fallbacks=record["fallbacks"], late_fallbacks=record["late_fallbacks"],
-               wall_s=record["wall_s"])
+               unconverged=unconverged_reasons(m) or math.nan, wall_s=record["wall_s"])
     return row
+
+
+def unconverged_reasons(metrics: dict) -> str | None:
+    """Why the run's unconverged reference points stopped: ``"reason xN; ..."`` (``None``: every
+    point converged; an empty cell of ``bench.csv``).
+
+    From the points of ``metrics.json`` (their ``stop_reason``; a run written before the key
+    existed counts as ``"unknown"``), the most frequent first.
+    """
+    counts: dict[str, int] = {}
+    for point in metrics.get("targets", []):
+        if not point.get("converged"):
+            reason = point.get("stop_reason") or "unknown"
+            counts[reason] = counts.get(reason, 0) + 1
+    if not counts:
+        return None
+    return "; ".join(f"{r} x{n}" for r, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 # ------------------------------------------------------------------------------ controllers

@@ -91,7 +91,8 @@ def summarize(table: pd.DataFrame, config, *, n_runs: int) -> dict:
                          & (table["status"] == "ok")]
             groups.append({"protocol": protocol, "controller": controller, "n_runs": int(len(part)),
                            "metrics": {m: _spread(part[m].to_numpy(float))
-                                       for m in SUMMARY_METRICS}})
+                                       for m in SUMMARY_METRICS},
+                           "unconverged": _reason_counts(part)})
     baseline = config.controllers[0]
     paired = [paired_differences(table, protocol, baseline, other, metric, lower_is_better=lower,
                                  confidence=config.confidence, bootstrap=config.bootstrap)
@@ -100,6 +101,18 @@ def summarize(table: pd.DataFrame, config, *, n_runs: int) -> dict:
     return {"bench": config.to_dict(), "n_runs": n_runs, "n_finished": int(len(table)),
             "n_failed": int(len(failed)), "failed": failed["run_id"].tolist(),
             "groups": groups, "paired": paired}
+
+
+def _reason_counts(part: pd.DataFrame) -> dict:
+    """Unconverged reference points of a group by stop reason, summed over its runs."""
+    counts: dict[str, int] = {}
+    if "unconverged" not in part:
+        return counts
+    for cell in part["unconverged"].fillna("").astype(str):
+        for item in filter(None, (x.strip() for x in cell.split(";"))):
+            reason, _, n = item.rpartition(" x")
+            counts[reason] = counts.get(reason, 0) + int(n)
+    return dict(sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])))
 
 
 def _n(v, digits=3) -> str:
@@ -120,6 +133,10 @@ def summary_text(summary: dict) -> str:
                      + f"{_n(cyc['median'], 0):>5s} [{_n(cyc['q25'], 0)}, {_n(cyc['q75'], 0)}]"
                      .ljust(24) + f"{_n(m['converged_frac']['mean'], 2):>10s}"
                      f"{_n(m['wall_s']['median'], 1):>8s}")
+    for g in summary["groups"]:
+        if g.get("unconverged"):
+            lines.append(f"  not converged, {g['protocol']} {g['controller']}: " + ", ".join(
+                f"{reason} {n}" for reason, n in g["unconverged"].items()))
     if summary["paired"]:
         level = int(round(100 * summary["paired"][0]["confidence"]))
         lines.append(f"paired differences (mean, {level}% t and bootstrap intervals, win rate):")
