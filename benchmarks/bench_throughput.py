@@ -33,8 +33,9 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=4, help="twin samples, vision off")
     parser.add_argument("--vision-samples", type=int, default=1, help="twin samples, vision on")
     parser.add_argument("--first-sample", type=int, default=1,
-                        help="first twin sample (default 1: sample 0's slow twin cannot outgrow "
-                             "the shipped set-back and only spends cycles)")
+                        help="first twin sample (default 1: sample 0's slow twin, perturbed, "
+                             "runs its channel's travel out before reaching a target and only "
+                             "spends cycles)")
     parser.add_argument("--max-targets", type=int, default=1)
     parser.add_argument("--perturbations", help="perturbation profiles (YAML)")
     parser.add_argument("--out", help="keep the benches here (default: a temporary folder)")
