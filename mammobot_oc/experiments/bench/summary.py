@@ -108,7 +108,9 @@ def _reason_counts(part: pd.DataFrame) -> dict:
     counts: dict[str, int] = {}
     if "unconverged" not in part:
         return counts
-    for cell in part["unconverged"].fillna("").astype(str):
+    for cell in part["unconverged"]:
+        if not isinstance(cell, str):           # an empty cell: every point converged
+            continue
         for item in filter(None, (x.strip() for x in cell.split(";"))):
             reason, _, n = item.rpartition(" x")
             counts[reason] = counts.get(reason, 0) + int(n)
