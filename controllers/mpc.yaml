@@ -22,10 +22,13 @@ mpc:
   length_source: observed    # the catheter length of the observed tip (inverse CC) | executor
   length_gain: 0.7           # weight of the observed length against the predicted one
   efficiency_gain: 0.3       # filter gain of the growth per commanded insertion (0: fixed at 1)
-  deadline: 500 ms           # a later solve falls back to the switching controller this cycle
+  deadline: 500 ms           # a later solve falls back this cycle (see fallback)
   min_move: 0.01 mm          # smaller increments are not sent
   tendon_phase: low
-  fallback: switching        # the latched switching controller decides when the MPC cannot
+  fallback: plan             # a late/failed/rejected solve: the previous plan's next move
+                             # (re-checked against the limits), else the latched switching
+                             # controller | switching: the switching controller always
+  plan_max_age: 5            # cycles a previous plan is followed open loop at most
 
 mpc-sqp:                     # the same problem solved to convergence by sqpmethod + qrqp
   model: M2

@@ -35,9 +35,16 @@ Each cycle (:meth:`MpcController.step`):
 6. **Checks before a command**: the solve must succeed, be on time (``deadline``), its plan must be
    feasible (the problem's own check) and its first move must be within the executor's limits
    (per-cycle insertion and tendon travel, tendon and catheter-length ranges, finite). Otherwise
-   the switching controller decides this cycle (``fallback_reason`` in the log says why).
+   (``fallback_reason`` in the log says why) the previous feasible plan's move for this cycle
+   decides (``fallback: plan``; the plan of a late solve counts from the next cycle, when it has
+   finished), re-checked against the limits at the measured state and followed at most
+   ``plan_max_age`` cycles; the switching controller only when there is no such plan
+   (``fallback_to``: plan | switching; ``plan_rejected``: why not the plan). A switching
+   decision is a different kind of move (a 1.4 mm tendon step of its deflect mode once pushed
+   the tip 5.6 mm into a phantom's wall after one late solve); the plan's is the MPC's own.
 
-Decision modes: ``mpc``, ``align``, ``fallback-<switching mode>``, ``no-feedback`` is never used
+Decision modes: ``mpc``, ``align``, ``fallback-plan``, ``fallback-<switching mode>``,
+``no-feedback`` is never used
 (without an observation the MPC runs on the model with the last disturbance estimate).
 """
 
@@ -108,8 +115,13 @@ class MpcSettings(ParamSet):
     min_move: float = param(0.01e-3, "m", "smaller increments are not sent (below a servo tick)",
                             bounds=(0.0, 1e-3), edge_unit="mm")
     tendon_phase: str = param("low", "", "duty-cycle phase the tendon moves in (high | low)")
-    fallback: str = param("switching", "", "switching variant deciding when the MPC cannot: "
-                          "switching (latched)")
+    fallback: str = param("plan", "", "what decides when this cycle's solve cannot: plan (the "
+                          "previous valid plan's next move, re-checked against the limits; the "
+                          "switching controller only when there is none) | switching (the "
+                          "latched switching controller always)")
+    plan_max_age: int = param(5, "1", "a previous plan is followed at most this many cycles "
+                              "after the solve that made it (open loop beyond that: switching)",
+                              bounds=(1, 200))
 
     def check_consistency(self) -> list[str]:
         errors = []
@@ -117,8 +129,8 @@ class MpcSettings(ParamSet):
             errors.append(f"solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
         if self.tendon_phase not in ("high", "low"):
             errors.append(f"tendon_phase must be high or low, got {self.tendon_phase!r}")
-        if self.fallback != "switching":
-            errors.append(f"fallback must be 'switching', got {self.fallback!r}")
+        if self.fallback not in ("plan", "switching"):
+            errors.append(f"fallback must be plan or switching, got {self.fallback!r}")
         if self.disturbance_model not in ("curvature", "output"):
             errors.append(f"disturbance_model must be curvature or output, got "
                           f"{self.disturbance_model!r}")
@@ -210,7 +222,8 @@ class MpcController:
                   "cost", "slack_mm", "violation_mm", "retried", "fallback_reason",
                   "disturbance_x_mm", "disturbance_y_mm", "disturbance_kappa_per_m",
                   "eta_grow", "eta_retract", "lead_drift", "l_m", "l_exec_m", "d_m",
-                  "pressure_pa", "move_insert_mm", "move_tendon_mm")
+                  "pressure_pa", "move_insert_mm", "move_tendon_mm", "fallback_to", "plan_age",
+                  "plan_rejected")
 
     def __init__(self, model: ControlModel, settings: MpcSettings | None = None, *,
                  name: str = "mpc", timer: Callable[[], float] = time.perf_counter,
@@ -240,6 +253,9 @@ class MpcController:
         self.efficiency_ = {"grow": 1.0, "retract": 1.0}
         self.lead_drift_ = 0.0
         self.fallbacks_ = 0
+        self.plan_fallbacks_ = 0
+        #: the last feasible plan: ``{"inputs": (N, 2) [m], "age": cycles since its solve}``
+        self._plan: dict | None = None
         self._seen = False
         self._last = None       # (lead, l_exec) after the last grow command, for the drift
         self._moved = None      # ("grow" | "align" | "other", executed insertion) of the last cycle
@@ -258,6 +274,7 @@ class MpcController:
         self.bounds = MpcBounds.from_limits(limits, self.settings.align_threshold)
         self.fallback.reset(report, limits)
         self.problem.reset()
+        self._plan = None
         self.disturbance_ = np.zeros(2)
         self.curvature_disturbance_ = 0.0
         self._seen = False
@@ -367,7 +384,10 @@ class MpcController:
         P = self._pressure(report)
         params = self.params
         info: dict[str, Any] = {"solver": s.solver, "l_m": x0[0], "l_exec_m": l_exec,
-                                "d_m": x0[1], "pressure_pa": P, "fallback_reason": ""}
+                                "d_m": x0[1], "pressure_pa": P, "fallback_reason": "",
+                                "fallback_to": ""}
+        if self._plan is not None:
+            self._plan["age"] += 1
 
         distance = observation.tip_distance_m
         # align before the next growth cycle would carry the lead past the threshold: the lead
@@ -392,6 +412,7 @@ class MpcController:
                 if to_go * move > 0 and abs(move) > abs(to_go) >= ALIGN_MIN_MOVE_M:
                     move = to_go
             self.problem.reset()     # the plan no longer starts where the executor will be
+            self._plan = None
             command = Command(mode="align", insert_m=move)
             self._remember(command, report)
             # an alignment changes the lead, which changes the bending the model does not see
@@ -467,25 +488,55 @@ class MpcController:
                     violation_mm=sol.violation_mm, retried=retried)
 
         reason = self._rejection(sol, x0, l_exec)
+        previous = self._plan
+        if sol.success and not reason.startswith("limits"):
+            # a feasible plan is the next cycles' fallback, a late one included: by the next
+            # cycle it has finished, and its second move is the move it planned for then
+            self._plan = {"inputs": np.array(sol.inputs_m, float), "age": 0}
+        elif reason:
+            # a failed solve or a first move outside the limits: the plan must not seed the
+            # next solve (the previous plan, if any, stays the fallback)
+            self.problem.reset()
         if reason:
-            return self._fall_back(observation, target, report, info, reason)
-        du_l, du_d = (float(v) for v in sol.first_move)
+            return self._fall_back(observation, target, report, info, reason, previous, x0,
+                                   l_exec, lead)
+        command = self._command(sol.first_move, info, lead, l_exec)
+        self._remember(command, report)
+        predicted = np.append(sol.predicted_tips_m[1], 0.0)
+        return Decision(command, "mpc" if not command.mode == "hold" else "hold", predicted, info)
+
+    def _command(self, move, info, lead: float, l_exec: float) -> Command:
+        """The command of the increments ``move = (du_l, du_d)`` [m] (checked by the caller)."""
+        s, lim = self.settings, self.limits
+        du_l, du_d = (float(v) for v in np.asarray(move, float).ravel()[:2])
         du_l = 0.0 if abs(du_l) < s.min_move else float(np.clip(du_l, -lim.insert_per_cycle_m,
                                                                  lim.insert_per_cycle_m))
         du_d = 0.0 if abs(du_d) < s.min_move else float(np.clip(du_d, -lim.tendon_per_cycle_m,
                                                                  lim.tendon_per_cycle_m))
         info.update(move_insert_mm=1e3 * du_l, move_tendon_mm=1e3 * du_d)
         if du_l != 0.0:
-            command = Command(mode="grow", insert_m=du_l, tendon_m=du_d,
-                              tendon_phase=s.tendon_phase)
             self._last = (lead, l_exec)
-        elif du_d != 0.0:
-            command = Command(mode="steer", tendon_m=du_d)
-        else:
-            command = Command()
-        self._remember(command, report)
-        predicted = np.append(sol.predicted_tips_m[1], 0.0)
-        return Decision(command, "mpc" if not command.mode == "hold" else "hold", predicted, info)
+            return Command(mode="grow", insert_m=du_l, tendon_m=du_d, tendon_phase=s.tendon_phase)
+        if du_d != 0.0:
+            return Command(mode="steer", tendon_m=du_d)
+        return Command()
+
+    def _plan_move(self, plan: dict | None, x0: np.ndarray, l_exec: float):
+        """``(move, "")`` of the previous plan for this cycle, or ``(None, why not)``."""
+        if self.settings.fallback != "plan":
+            return None, "fallback: switching"
+        if plan is None:
+            return None, "no previous plan"
+        age = int(plan["age"])
+        inputs = plan["inputs"]
+        if age > self.settings.plan_max_age or age >= len(inputs):
+            return None, (f"previous plan {age} cycles old (at most "
+                          f"{min(self.settings.plan_max_age, len(inputs) - 1)})")
+        move = inputs[age]
+        why = check_move(move, x0, self.limits, catheter_length_m=l_exec)
+        if why:
+            return None, f"previous plan's move: {why}"
+        return move, ""
 
     def _rejection(self, sol: MpcSolution, x0: np.ndarray, l_exec: float) -> str:
         """Why this solve must not become a command ("" if it may)."""
@@ -497,11 +548,27 @@ class MpcController:
         why = check_move(sol.first_move, x0, self.limits, catheter_length_m=l_exec)
         return f"limits: {why}" if why else ""
 
-    def _fall_back(self, observation, target, report, info, reason) -> Decision:
+    def _fall_back(self, observation, target, report, info, reason, plan=None, x0=None,
+                   l_exec=None, lead=math.nan) -> Decision:
+        """This cycle's decision when its solve cannot be used (``reason``): the previous plan's
+        move for this cycle (``fallback: plan``, re-checked against the limits at the measured
+        state), else the switching controller's decision. ``fallback_to`` in the log says
+        which, ``plan_rejected`` why not the plan."""
         self.fallbacks_ += 1
-        self.problem.reset()           # a rejected plan must not seed the next solve
-        decision = self.fallback.step(observation, target, report)
         info["fallback_reason"] = reason
+        if x0 is not None:
+            move, why = self._plan_move(plan, x0, l_exec)
+            if move is not None:
+                self.plan_fallbacks_ += 1
+                info.update(fallback_to="plan", plan_age=int(plan["age"]), plan_rejected="")
+                command = self._command(move, info, lead, l_exec)
+                self._remember(command, report)
+                return Decision(command, "fallback-plan", None, info)
+            info["plan_rejected"] = why
+        info["fallback_to"] = "switching"
+        if self._plan is plan:
+            self._plan = None          # no valid plan now; a late solve's plan stays the next one
+        decision = self.fallback.step(observation, target, report)
         c = decision.command
         info.update(move_insert_mm=1e3 * c.insert_m, move_tendon_mm=1e3 * c.tendon_m)
         if c.mode == "grow":
