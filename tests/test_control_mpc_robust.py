@@ -175,3 +175,21 @@ def test_fallback_switching_keeps_the_old_behaviour(m2, tmp_path):
     assert (rows["info_fallback_to"] == "switching").all()
     assert (rows["info_plan_rejected"] == "fallback: switching").all()
     assert not (rows["mode"] == "fallback-plan").any()
+
+
+def test_a_hold_without_an_observation_is_not_a_settled_tip(m2):
+    """Held at the target through a dropout: mode no-feedback (the runner does not end the step
+    as settled on it); with the tip seen, the same hold is a hold."""
+    from mammobot_oc.control import Target
+    from mammobot_oc.vision.observation import Observation
+    ctrl = MpcController(m2, MpcSettings(horizon=10))
+    rig = ModelRig(m2, seed=7, noise_m=0.0)
+    result = run(rig, ctrl, Reference.targets(TARGET), rules=StopRules(max_cycles=150))
+    assert result.n_converged == 1
+    target = Target(TARGET[0])
+    seen = ctrl.step(rig.observe(), target, rig.read())
+    assert seen.command.mode == "hold" and seen.mode == "hold"
+    nan = np.full(3, np.nan)
+    unseen = ctrl.step(Observation(rig.clock.t, nan, nan, False, False, 0.0, reason="dropout"),
+                       target, rig.read())
+    assert unseen.command.mode == "hold" and unseen.mode == "no-feedback"

@@ -43,9 +43,9 @@ Each cycle (:meth:`MpcController.step`):
    decision is a different kind of move (a 1.4 mm tendon step of its deflect mode once pushed
    the tip 5.6 mm into a phantom's wall after one late solve); the plan's is the MPC's own.
 
-Decision modes: ``mpc``, ``align``, ``fallback-plan``, ``fallback-<switching mode>``,
-``no-feedback`` is never used
-(without an observation the MPC runs on the model with the last disturbance estimate).
+Decision modes: ``mpc``, ``hold``, ``align``, ``fallback-plan``, ``fallback-<switching mode>``;
+without an observation the MPC runs on the model with the last disturbance estimate, and a hold
+then is ``no-feedback`` (not a settled tip).
 """
 
 from __future__ import annotations
@@ -503,7 +503,14 @@ class MpcController:
         command = self._command(sol.first_move, info, lead, l_exec)
         self._remember(command, report)
         predicted = np.append(sol.predicted_tips_m[1], 0.0)
-        return Decision(command, "mpc" if not command.mode == "hold" else "hold", predicted, info)
+        # a hold decided on the model alone (no observation this cycle: a dropout) is not a
+        # settled tip: the runner must not end the step on it ("settled" stopped a sim-rig run
+        # 0.37 mm from its target, held through a 4-cycle dropout, as not converged)
+        if command.mode != "hold":
+            mode = "mpc"
+        else:
+            mode = "hold" if observation.valid else "no-feedback"
+        return Decision(command, mode, predicted, info)
 
     def _command(self, move, info, lead: float, l_exec: float) -> Command:
         """The command of the increments ``move = (du_l, du_d)`` [m] (checked by the caller)."""
