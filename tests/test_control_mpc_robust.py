@@ -193,3 +193,43 @@ def test_a_hold_without_an_observation_is_not_a_settled_tip(m2):
     unseen = ctrl.step(Observation(rig.clock.t, nan, nan, False, False, 0.0, reason="dropout"),
                        target, rig.read())
     assert unseen.command.mode == "hold" and unseen.mode == "no-feedback"
+
+
+class _SheathedRig(ModelRig):
+    """The stand-in whose catheter bends little while short, as one the stiff sheath still covers
+    (the tendon's effect grows as (l / l_free)^2 up to l_free): the model's curvature is too large
+    there, and right once the catheter is longer."""
+
+    def __init__(self, plant, *, l_free: float, **kwargs):
+        super().__init__(plant, **kwargs)
+        self.l_free = l_free
+
+    def _tip(self, l):
+        if l <= 0:
+            return np.zeros(3)
+        return self.plant.tip(l, self.d * min(1.0, (l / self.l_free) ** 2))
+
+
+def test_curvature_disturbance_does_not_wind_up_on_a_short_stiff_catheter(m2, tmp_path):
+    """The offset read off a short catheter that barely bends (-80 1/m unbounded, and the run
+    stalled 37 mm away) is held where the corrected model still reaches the target within the
+    tendon range; the run converges as the catheter grows."""
+    from mammobot_oc.control.model import cc_config
+    target = np.array([[15.0, 50.0]]) * 1e-3
+    ctrl = MpcController(m2, MpcSettings(horizon=10))
+    log = tmp_path / "cycles.csv"
+    result = run(_SheathedRig(m2, seed=4, l_free=40e-3), ctrl, Reference.targets(target),
+                 log=log, rules=StopRules(max_cycles=250))
+    assert result.n_converged == 1
+    steps = pd.read_csv(log).query("mode == 'mpc'")
+    l_star, kappa_star = cc_config(*target[0])
+    P = m2.pressure_pa
+    k_max = max(float(ctrl.prediction.curvature(np.array([l_star, d, 0.0]), P, m2.values))
+                for d in LIMITS.tendon_range_m)
+    k_pressures = steps["info_pressure_pa"].unique()
+    # the bound is taken at the observation's pressure and lead: allow their spread
+    spread = max(abs(float(ctrl.prediction.curvature(np.array([l_star, LIMITS.tendon_range_m[1],
+                                                                 lead]), p, m2.values)) - k_max)
+                 for p in k_pressures for lead in (-6e-3, 6e-3))
+    assert (steps["info_disturbance_kappa_per_m"] >= kappa_star - k_max - spread - 1e-9).all()
+    assert (steps["info_kappa_windup_per_m"].abs() > 0).any()      # the bound was needed

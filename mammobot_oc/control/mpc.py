@@ -191,6 +191,10 @@ def check_move(move_m, x0_m, limits, catheter_length_m: float | None = None) -> 
     return ""
 
 
+#: A pull whose effective value (``PredictionModel.effective_pull``) is below ``1 -`` this of the
+#: drive's is in the model's saturation; no curvature disturbance is read from such a state.
+PULL_SATURATED = 0.01
+
 #: Bounds of the growth-efficiency estimate (growth per commanded insertion) and the smallest
 #: executed insertion (m) a sample of it is taken from.
 EFFICIENCY_RANGE = (0.05, 1.5)
@@ -223,7 +227,7 @@ class MpcController:
                   "disturbance_x_mm", "disturbance_y_mm", "disturbance_kappa_per_m",
                   "eta_grow", "eta_retract", "lead_drift", "l_m", "l_exec_m", "d_m",
                   "pressure_pa", "move_insert_mm", "move_tendon_mm", "fallback_to", "plan_age",
-                  "plan_rejected")
+                  "plan_rejected", "kappa_windup_per_m")
 
     def __init__(self, model: ControlModel, settings: MpcSettings | None = None, *,
                  name: str = "mpc", timer: Callable[[], float] = time.perf_counter,
@@ -426,8 +430,13 @@ class MpcController:
             # sigma maps to about 2 sigma / l^2: 100 1/m at 2 mm for 0.2 mm): below
             # curvature_min_length the output offset alone corrects (on vision-sim the estimate
             # from the first seen tips was -160 1/m and two targets stalled 15-21 mm away)
+            # nor from a state whose tendon pull the model saturates (d beyond the pull the free
+            # length can take up, mpc_model's regularisation): there the model's curvature is
+            # its cap, not the identified model, and an offset read against it is no model error
+            d_eff = float(self.prediction.effective_pull(x0[0], x0[1]))
+            saturated_pull = x0[1] > 0.0 and d_eff < (1.0 - PULL_SATURATED) * x0[1]
             if (s.disturbance_model == "curvature" and math.isfinite(kappa_obs)
-                    and x0[0] >= s.curvature_min_length):
+                    and x0[0] >= s.curvature_min_length and not saturated_pull):
                 raw_k = kappa_obs - float(self.prediction.curvature(x0, P, params))
                 if not self._seen or not self._kappa_seen:
                     self.curvature_disturbance_ = raw_k
@@ -443,6 +452,11 @@ class MpcController:
             else:
                 self.disturbance_ = self.disturbance_ + s.disturbance_gain * (raw - self.disturbance_)
             self._seen = True
+        w_k_bounds = self._curvature_bounds(target, x0, P, params)
+        if w_k_bounds is not None:
+            bounded = float(np.clip(self.curvature_disturbance_, *w_k_bounds))
+            info["kappa_windup_per_m"] = self.curvature_disturbance_ - bounded
+            self.curvature_disturbance_ = bounded
         w, w_k = self.disturbance_, self.curvature_disturbance_
         info.update(disturbance_x_mm=1e3 * w[0], disturbance_y_mm=1e3 * w[1],
                     disturbance_kappa_per_m=w_k, lead_drift=self.lead_drift_,
@@ -544,6 +558,31 @@ class MpcController:
         if why:
             return None, f"previous plan's move: {why}"
         return move, ""
+
+    def _curvature_bounds(self, target: Target, x0, P: float, params):
+        """``(lo, hi)``: the curvature disturbances with which the corrected model still reaches
+        the target's curvature within the tendon range (anti-windup), or None (output model).
+
+        The estimate is the curvature offset at the current state, and the controller applies
+        it at the target's configuration too. Where the plant bends far less than the model (a
+        short catheter the stiff sheath still covers: sim-rig twins at 10-13 mm long, observed
+        0-10 1/m against the model's 20-40) the offset can ask there for more than the tendon's
+        whole range; the target's configuration is then clipped, the ramp reference is shifted
+        by what it misses (20 mm laterally at a 11 mm long catheter), the plan pulls the tendon
+        to its end, where the model saturates, and the offset winds up further (-130 1/m):
+        bench target samples 4, 12, 13 stalled 30 mm from a target the switching controller
+        reached. Held within these bounds (conditional integration), the corrected model keeps
+        the target reachable; the output offset takes the rest, and the estimate follows the
+        plant as the catheter grows."""
+        if self.settings.disturbance_model != "curvature":
+            return None
+        tgt = np.asarray(target.position, float)
+        l_star, kappa_star = cc_config(float(tgt[0]), float(tgt[1]))
+        lo_d, hi_d = self.limits.tendon_range_m
+        k = [float(self.prediction.curvature(np.array([l_star, d, x0[2]]), P, params))
+             for d in (lo_d, hi_d)]
+        lo, hi = kappa_star - max(k), kappa_star - min(k)
+        return (lo, hi) if lo <= hi else None
 
     def _rejection(self, sol: MpcSolution, x0: np.ndarray, l_exec: float) -> str:
         """Why this solve must not become a command ("" if it may)."""
