@@ -114,6 +114,15 @@ class MpcSettings(ParamSet):
                             bounds=(0.0, 1e3), edge_unit="ms")
     min_move: float = param(0.01e-3, "m", "smaller increments are not sent (below a servo tick)",
                             bounds=(0.0, 1e-3), edge_unit="mm")
+    align_waypoint_lead: float = param(3e-3, "m", "on a path, an alignment toward the target is "
+                                       "made from this lead on (before the threshold)",
+                                       bounds=(0.0, 1.0), edge_unit="mm")
+    align_waypoint_short: float = param(0.5e-3, "m", "on a path, an alignment toward a waypoint "
+                                        "stops this far (arc length) before it",
+                                        bounds=(0.0, 0.1), edge_unit="mm")
+    arrive_fraction: float = param(1.0, "1", "the reference's last cycle into a path's waypoint "
+                                   "moves at most this fraction of the per-cycle limit",
+                                   bounds=(0.0, 1.0), open_lower=True)
     tendon_phase: str = param("low", "", "duty-cycle phase the tendon moves in (high | low)")
     fallback: str = param("plan", "", "what decides when this cycle's solve cannot: plan (the "
                           "previous valid plan's next move, re-checked against the limits; the "
@@ -402,19 +411,8 @@ class MpcController:
         error = (float(np.hypot(*(np.asarray(observation.catheter_tip, float)[:2]
                                   - np.asarray(target.position, float)[:2])))
                  if observation.valid else math.inf)
-        margin = (abs(self.lead_drift_) * lim.insert_per_cycle_m + ALIGN_MARGIN_M
-                  if error > s.early_align_beyond else 0.0)
-        if (math.isfinite(distance) and math.isfinite(lead)
-                and distance > s.align_threshold - margin):
-            move = float(np.clip(-lead, -lim.align_per_cycle_m, lim.align_per_cycle_m))
-            # an alignment moves the catheter tip along the robot: toward the target it stops
-            # at the target's arc length instead of jumping past it (a 3.5 mm retraction threw
-            # the tip 1.8 mm past a square's point, which then had to be grown back to)
-            if observation.valid:
-                tgt = np.asarray(target.position, float)
-                to_go = cc_config(float(tgt[0]), float(tgt[1]))[0] - l
-                if to_go * move > 0 and abs(move) > abs(to_go) >= ALIGN_MIN_MOVE_M:
-                    move = to_go
+        move = self._alignment(observation, target, l, lead, distance, error)
+        if move is not None:
             self.problem.reset()     # the plan no longer starts where the executor will be
             self._plan = None
             command = Command(mode="align", insert_m=move)
@@ -473,7 +471,7 @@ class MpcController:
                                                 horizon=s.horizon, pressure_pa=P,
                                                 model_params=params, bounds=self.bounds,
                                                 return_states=True, curvature_offset=w_k,
-                                                eta=eta)
+                                                eta=eta, arrive_fraction=s.arrive_fraction)
         reference = ref_model + w
         travel = float(report.insert_travel_m)
         p = self.problem.parameters(disturbance_m=w, reference_m=reference, pressure_pa=P,
@@ -583,6 +581,56 @@ class MpcController:
              for d in (lo_d, hi_d)]
         lo, hi = kappa_star - max(k), kappa_star - min(k)
         return (lo, hi) if lo <= hi else None
+
+    def _alignment(self, observation, target: Target, l: float, lead: float, distance: float,
+                   error: float) -> float | None:
+        """The catheter-only move of an alignment this cycle [m], or None (no alignment).
+
+        Forced when the catheter-sheath distance would pass the threshold within the next growth
+        cycle (one cycle's expected drift early, only while the tip is further than
+        ``early_align_beyond`` from a target it must converge on; always on a path's waypoint,
+        which is passed, not converged on). An alignment moves the tip along the robot: toward
+        the target it stops at the target's arc length instead of jumping past it (a 3.5 mm
+        retraction threw the tip 1.8 mm past a square's point, which then had to be grown back
+        to), and on a path ``align_waypoint_short`` before it, so that the growth cycles after
+        it (which see the bending the new lead gives) make the arrival.
+
+        On a path it is also the fastest way to move the catheter: a growth cycle grows the
+        sheath by the commanded insertion and the catheter by ``eta`` of it (0.15-0.6 on the sim
+        rig's twin, the tail's drag), so the lead drifts about 0.5 mm per cycle and an alignment
+        is due every 5-6 cycles. Forced at the threshold, it came where its move was off the
+        path (along the robot while the path ran across it: a 3 mm jump off the square's top
+        side, grown back to and the point passed at the tolerance's edge). So on a path an
+        alignment is also made as soon as the lead reaches ``align_waypoint_lead`` and its move
+        goes toward the target by at least ``ALIGN_MIN_MOVE_M``: the catheter then catches up
+        where the path needs it to move anyway."""
+        s, lim = self.settings, self.limits
+        if not (math.isfinite(distance) and math.isfinite(lead)):
+            return None
+        path = target.preview is not None and len(target.preview) > 0
+        margin = (abs(self.lead_drift_) * lim.insert_per_cycle_m + ALIGN_MARGIN_M
+                  if (path or error > s.early_align_beyond) else 0.0)
+        full = float(np.clip(-lead, -lim.align_per_cycle_m, lim.align_per_cycle_m))
+        to_go = math.nan
+        if observation.valid:
+            tgt = np.asarray(target.position, float)
+            to_go = cc_config(float(tgt[0]), float(tgt[1]))[0] - l
+        toward = math.isfinite(to_go) and to_go * full > 0
+        short = s.align_waypoint_short if path else 0.0
+        if distance > s.align_threshold - margin:
+            if toward and abs(full) > abs(to_go) - short:
+                if not path:
+                    return to_go if abs(to_go) >= ALIGN_MIN_MOVE_M else full
+                if abs(to_go) - short >= ALIGN_MIN_MOVE_M:
+                    return math.copysign(abs(to_go) - short, full)
+                # the target is closer than the approach: the alignment makes the arrival
+                return to_go if abs(to_go) >= s.min_move else None
+            return full
+        if path and toward and abs(lead) >= s.align_waypoint_lead:
+            room = abs(to_go) - short
+            if room >= ALIGN_MIN_MOVE_M:
+                return math.copysign(min(abs(full), room), full)
+        return None
 
     def _rejection(self, sol: MpcSolution, x0: np.ndarray, l_exec: float) -> str:
         """Why this solve must not become a command ("" if it may)."""

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import os
 import tempfile
 import time
@@ -567,10 +568,22 @@ def target_configuration(prediction: PredictionModel, target_m, *, pressure_pa: 
     return l_star, min(max(d_star, lo_d), hi_d)
 
 
+def _arrival_fractions(cycles: float, arrive: float) -> np.ndarray:
+    """Fractions of a segment of ``cycles`` (in per-cycle limits) after 0, 1, ... cycles: at the
+    limit, and the last cycle into the end at most ``arrive`` (a last step below half of it is
+    merged into the one before)."""
+    if arrive >= 1.0 or cycles <= 1.5 * arrive:
+        n = max(1, int(math.ceil(cycles - 1e-9)))
+        return np.minimum(np.arange(n + 1) / cycles, 1.0)
+    n = max(1, int(math.ceil(cycles - arrive - 1e-9)))
+    head = (cycles - arrive) / cycles
+    return np.concatenate([head * np.arange(n + 1) / n, [1.0]])
+
+
 def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int,
                    pressure_pa: float, model_params, bounds: MpcBounds,
                    return_states: bool = False, curvature_offset: float = 0.0,
-                   eta: float = 1.0):
+                   eta: float = 1.0, arrive_fraction: float = 1.0):
     """A reachable reference toward one target or through a previewed path: ``(N + 1, 2)`` [m].
 
     ``targets_m``: one tip ``(2,)`` or several ``(M, 2)`` (the target and the points after it).
@@ -589,7 +602,18 @@ def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int
     ``curvature_offset`` [1/m] and ``eta`` are the controller's estimates (curvature disturbance,
     growth per commanded insertion): the configurations and tips are those of the corrected
     model, and the catheter length moves at most ``eta`` times the per-cycle insertion.
+
+    ``arrive_fraction`` (0, 1]: the last cycle into each of the targets but the last moves at most
+    this fraction of the per-cycle limit (1: at the limit to the end). A path's point counts as
+    passed at the first observation at or beyond it (``control.runner``), so the error it is
+    passed with is about the prediction error of the cycle that reaches it, which grows with the
+    size of that cycle's move (on the sim rig's square, 35 % of a 0.5 mm step: the growth per
+    commanded insertion changes from cycle to cycle); arriving slowly costs at most one cycle per
+    point.
     """
+    if not 0.0 < float(arrive_fraction) <= 1.0:
+        raise MpcError(f"ramp_reference: arrive_fraction must be in (0, 1], got {arrive_fraction!r}")
+    a = float(arrive_fraction)
     N = horizon
     x0 = np.asarray(x0_m, float).ravel()
     targets = np.atleast_2d(np.asarray(targets_m, float))[:, :2]
@@ -611,9 +635,10 @@ def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int
         cycles = max(abs(delta[0]) / (eta * bounds.insert_per_cycle_m),
                      abs(delta[1]) / bounds.tendon_per_cycle_m, 1e-12)
         last = i == len(targets) - 1
+        fractions = _arrival_fractions(cycles, 1.0 if last else a)
         j = 0 if i == 0 else 1
         while k < slots:
-            frac = min(1.0, j / cycles)
+            frac = fractions[min(j, len(fractions) - 1)]
             configs.append(start + frac * delta)
             offsets.append(offset)
             k += 1
