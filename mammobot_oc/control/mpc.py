@@ -120,6 +120,10 @@ class MpcSettings(ParamSet):
     align_waypoint_short: float = param(0.5e-3, "m", "on a path, an alignment toward a waypoint "
                                         "stops this far (arc length) before it",
                                         bounds=(0.0, 0.1), edge_unit="mm")
+    align_waypoint_allowance: float = param(1.5e-3, "m", "on a path, the lead may pass the "
+                                            "threshold by this much while a waypoint closer "
+                                            "than the approach is reached",
+                                            bounds=(0.0, 0.1), edge_unit="mm")
     arrive_fraction: float = param(1.0, "1", "the reference's last cycle into a path's waypoint "
                                    "moves at most this fraction of the per-cycle limit",
                                    bounds=(0.0, 1.0), open_lower=True)
@@ -478,7 +482,11 @@ class MpcController:
                                     model_params=params, rho=self.lead_drift_,
                                     weights=self.weights, travel_offset_m=travel - l / eta,
                                     curvature_disturbance=w_k, eta=eta)
-        bounds = self.problem.bounds(self.bounds, x0, estimate_offset_m=travel - l_exec)
+        limits_m = self.bounds
+        if target.preview is not None and len(target.preview) > 0:
+            limits_m = dataclasses.replace(limits_m, align_threshold_m=s.align_threshold
+                                           + s.align_waypoint_allowance)
+        bounds = self.problem.bounds(limits_m, x0, estimate_offset_m=travel - l_exec)
         c0 = time.process_time()
         sol = self.problem.solve(p, bounds, guess_states=ramp_states, timer=self.timer)
         retried = False
@@ -593,7 +601,8 @@ class MpcController:
         the target it stops at the target's arc length instead of jumping past it (a 3.5 mm
         retraction threw the tip 1.8 mm past a square's point, which then had to be grown back
         to), and on a path ``align_waypoint_short`` before it, so that the growth cycles after
-        it (which see the bending the new lead gives) make the arrival.
+        it (which see the bending the new lead gives) make the arrival; a waypoint closer than
+        that is reached first (the lead up to ``align_waypoint_allowance`` past the threshold).
 
         On a path it is also the fastest way to move the catheter: a growth cycle grows the
         sheath by the commanded insertion and the catheter by ``eta`` of it (0.15-0.6 on the sim
@@ -623,8 +632,14 @@ class MpcController:
                     return to_go if abs(to_go) >= ALIGN_MIN_MOVE_M else full
                 if abs(to_go) - short >= ALIGN_MIN_MOVE_M:
                     return math.copysign(abs(to_go) - short, full)
-                # the target is closer than the approach: the alignment makes the arrival
-                return to_go if abs(to_go) >= s.min_move else None
+                # the waypoint is closer than the approach: the growth cycles make the arrival
+                # and the alignment waits until it is passed, the lead meanwhile up to
+                # align_waypoint_allowance past the threshold (the problem's lead bound on a
+                # path). A short catheter-only move does not make it: 0.2 mm alignments did
+                # not move the tip at all (the insertion's play and compliance), and holding
+                # at the threshold left the point 0.35-0.49 mm short (converged there)
+                if distance <= s.align_threshold + s.align_waypoint_allowance - ALIGN_MARGIN_M:
+                    return None
             return full
         if path and toward and abs(lead) >= s.align_waypoint_lead:
             room = abs(to_go) - short
