@@ -24,6 +24,12 @@ mpc:
   efficiency_gain: 0.3       # filter gain of the growth per commanded insertion (0: fixed at 1)
   deadline: 500 ms           # a later solve falls back this cycle (see fallback)
   min_move: 0.01 mm          # smaller increments are not sent
+  align_waypoint_lead: 3 mm  # on a path: align toward the target from this lead on ...
+  align_waypoint_short: 0.5 mm  # ... stopping this far (arc length) before the waypoint
+  align_waypoint_allowance: 1.5 mm  # a waypoint nearer than that is reached first, the lead up to this past the threshold
+  arrive_fraction: 0.3       # the reference's last cycle into a waypoint: at most this of the per-cycle limit
+  tendon_play: 0.1 mm        # tendon drive's play (half-width), compensated: first value of the estimate (PHYSICS 0-0.3 mm)
+  tendon_play_gain: 0.5      # its estimate from the curvature's response at each tendon reversal (0: fixed)
   tendon_phase: low
   fallback: plan             # a late/failed/rejected solve: the previous plan's next move
                              # (re-checked against the limits), else the latched switching

@@ -124,9 +124,16 @@ class MpcSettings(ParamSet):
                                             "threshold by this much while a waypoint closer "
                                             "than the approach is reached",
                                             bounds=(0.0, 0.1), edge_unit="mm")
-    arrive_fraction: float = param(1.0, "1", "the reference's last cycle into a path's waypoint "
+    arrive_fraction: float = param(0.3, "1", "the reference's last cycle into a path's waypoint "
                                    "moves at most this fraction of the per-cycle limit",
                                    bounds=(0.0, 1.0), open_lower=True)
+    tendon_play: float = param(0.1e-3, "m", "half-width of the tendon drive's play (backlash): "
+                               "the first value of its estimate, which the tendon commands "
+                               "compensate", bounds=(0.0, 2e-3), source="PHYSICS 0-0.3 mm",
+                               edge_unit="mm")
+    tendon_play_gain: float = param(0.5, "1", "filter gain of the play estimate from the "
+                                    "curvature's response at each tendon reversal (0: fixed)",
+                                    bounds=(0.0, 1.0))
     tendon_phase: str = param("low", "", "duty-cycle phase the tendon moves in (high | low)")
     fallback: str = param("plan", "", "what decides when this cycle's solve cannot: plan (the "
                           "previous valid plan's next move, re-checked against the limits; the "
@@ -240,7 +247,7 @@ class MpcController:
                   "disturbance_x_mm", "disturbance_y_mm", "disturbance_kappa_per_m",
                   "eta_grow", "eta_retract", "lead_drift", "l_m", "l_exec_m", "d_m",
                   "pressure_pa", "move_insert_mm", "move_tendon_mm", "fallback_to", "plan_age",
-                  "plan_rejected", "kappa_windup_per_m")
+                  "plan_rejected", "kappa_windup_per_m", "tendon_out_mm", "tendon_play_mm")
 
     def __init__(self, model: ControlModel, settings: MpcSettings | None = None, *,
                  name: str = "mpc", timer: Callable[[], float] = time.perf_counter,
@@ -281,6 +288,12 @@ class MpcController:
         self._length_offset = 0.0
         self._grow_sign = 0     # direction of the last grow cycle's insertion (0: none yet)
         self._kappa_seen = False
+        # the tendon drive's play: its half-width estimate and the drive's output behind it
+        # (properties of the robot: kept from one target to the next)
+        self.play_ = float(self.settings.tendon_play)
+        self._tendon_out = None  # estimated drive output after the play [m]
+        self._tendon_side = 0    # direction of the last tendon move (+1 pull, -1 release)
+        self._reversal = None    # what a reversal cycle's command was, for the play estimate
 
     def describe(self) -> dict:
         return {"name": self.name, "settings": self.settings.to_dict(),
@@ -395,7 +408,8 @@ class MpcController:
         lead = catheter_lead(observation)
         l_exec = self._exec_length(report)
         l, kappa_obs = self._length(observation, report)
-        d = min(max(float(report.tendon_travel_m), lim.tendon_range_m[0]), lim.tendon_range_m[1])
+        u = min(max(float(report.tendon_travel_m), lim.tendon_range_m[0]), lim.tendon_range_m[1])
+        d = self._play_output(u, report, l, kappa_obs, lead)
         x0 = np.array([l, d, lead if math.isfinite(lead) else 0.0])
         self._update_drift(lead, l_exec)
         P = self._pressure(report)
@@ -538,9 +552,9 @@ class MpcController:
         du_l, du_d = (float(v) for v in np.asarray(move, float).ravel()[:2])
         du_l = 0.0 if abs(du_l) < s.min_move else float(np.clip(du_l, -lim.insert_per_cycle_m,
                                                                  lim.insert_per_cycle_m))
-        du_d = 0.0 if abs(du_d) < s.min_move else float(np.clip(du_d, -lim.tendon_per_cycle_m,
-                                                                 lim.tendon_per_cycle_m))
-        info.update(move_insert_mm=1e3 * du_l, move_tendon_mm=1e3 * du_d)
+        du_d = 0.0 if abs(du_d) < s.min_move else self._through_play(du_d, u, x0, kappa_obs, P)
+        info.update(move_insert_mm=1e3 * du_l, move_tendon_mm=1e3 * du_d,
+                    tendon_out_mm=1e3 * x0[1], tendon_play_mm=1e3 * self.play_)
         if du_l != 0.0:
             self._last = (lead, l_exec)
             return Command(mode="grow", insert_m=du_l, tendon_m=du_d, tendon_phase=s.tendon_phase)
@@ -590,6 +604,75 @@ class MpcController:
         lo, hi = kappa_star - max(k), kappa_star - min(k)
         return (lo, hi) if lo <= hi else None
 
+    def _play_output(self, u: float, report, l: float, kappa_obs: float, lead: float) -> float:
+        """The tendon drive's output behind its play [m], the state the prediction bends with.
+
+        The executor reports the servo's travel ``u``; the tendon follows it only outside a
+        dead band (the play, half-width ``w``): ``b <- clip(b, u - w, u + w)``. A tendon move
+        that reverses the last one bends nothing until the servo has crossed ``2 w`` (on the
+        sim rig's twin three cycles of 0.08 mm moves left the tip where it was, then it jumped
+        0.33 mm; the curvature disturbance had meanwhile taken the play for a model error).
+        ``w`` is estimated at each reversal (:meth:`_estimate_play`)."""
+        if self._reversal is not None:
+            self._estimate_play(report, l, kappa_obs, lead)
+        w = self.play_
+        b = u if self._tendon_out is None else self._tendon_out
+        self._tendon_out = b = min(max(b, u - w), u + w)
+        moved = float(getattr(getattr(report, "executed", None), "tendon_m", 0.0) or 0.0)
+        if abs(moved) >= self.settings.min_move:
+            self._tendon_side = int(np.sign(moved))
+        return b
+
+    def _through_play(self, move: float, u: float, x0, kappa_obs: float, P: float) -> float:
+        """The servo move [m] that moves the drive's output by the planned ``move``: beyond
+        the play's far edge when it reverses (the inverse of the play operator), within the
+        per-cycle limit and the tendon's range. A reversal is remembered for the estimate."""
+        lim, w, b = self.limits, self.play_, float(x0[1])
+        u_new = b + move + math.copysign(w, move)
+        u_new = min(max(u_new, lim.tendon_range_m[0]), lim.tendon_range_m[1])
+        du = float(np.clip(u_new - u, -lim.tendon_per_cycle_m, lim.tendon_per_cycle_m))
+        self._reversal = None
+        if (self.settings.tendon_play_gain > 0 and self._tendon_side != 0
+                and np.sign(du) != self._tendon_side and math.isfinite(kappa_obs)
+                and x0[0] >= self.settings.curvature_min_length):
+            self._reversal = {"x0": np.array(x0, float), "u": u, "du": du, "kappa": kappa_obs,
+                              "P": P}
+        return du
+
+    def _estimate_play(self, report, l: float, kappa_obs: float, lead: float) -> None:
+        """One sample of the play's half-width from the cycle after a reversal: the output move
+        the observed curvature change shows (beyond what the length change explains, through
+        the model's sensitivity to the pull) against the servo's move; what the output did not
+        follow was the dead band, ``2 w``. An output that did not move at all bounds ``w`` from
+        below by half the servo's move."""
+        rev, self._reversal = self._reversal, None
+        executed = float(getattr(getattr(report, "executed", None), "tendon_m", math.nan))
+        if not (math.isfinite(kappa_obs) and math.isfinite(executed)
+                and abs(executed - rev["du"]) <= 1e-6):
+            return
+        x_prev = rev["x0"]
+        sign = math.copysign(1.0, rev["du"])
+        P, params = rev["P"], self.params
+        k = self.prediction.curvature
+        base = np.array([l, x_prev[1], x_prev[2]])
+        probe = max(abs(rev["du"]), 0.05e-3)
+        pushed = base + np.array([0.0, sign * probe, 0.0])
+        slope = (float(k(pushed, P, params)) - float(k(base, P, params))) / probe
+        if not abs(slope) > 1.0:          # 1/m per m of pull: too flat to read the pull off
+            return
+        length_part = float(k(base, P, params)) - float(k(x_prev, P, params))
+        followed = (kappa_obs - rev["kappa"] - length_part) / slope
+        followed = float(np.clip(followed, 0.0, abs(rev["du"])))
+        if followed > self.settings.min_move:
+            sample = 0.5 * (abs(rev["du"]) - followed)
+        elif 0.5 * abs(rev["du"]) > self.play_:
+            sample = 0.5 * abs(rev["du"])
+        else:
+            return
+        self.play_ += self.settings.tendon_play_gain * (min(sample, 2e-3) - self.play_)
+        # the output the observation shows, re-anchored within the new dead band
+        self._tendon_out = x_prev[1] + sign * followed
+
     def _alignment(self, observation, target: Target, l: float, lead: float, distance: float,
                    error: float) -> float | None:
         """The catheter-only move of an alignment this cycle [m], or None (no alignment).
@@ -627,19 +710,23 @@ class MpcController:
         toward = math.isfinite(to_go) and to_go * full > 0
         short = s.align_waypoint_short if path else 0.0
         if distance > s.align_threshold - margin:
-            if toward and abs(full) > abs(to_go) - short:
-                if not path:
-                    return to_go if abs(to_go) >= ALIGN_MIN_MOVE_M else full
-                if abs(to_go) - short >= ALIGN_MIN_MOVE_M:
-                    return math.copysign(abs(to_go) - short, full)
-                # the waypoint is closer than the approach: the growth cycles make the arrival
-                # and the alignment waits until it is passed, the lead meanwhile up to
-                # align_waypoint_allowance past the threshold (the problem's lead bound on a
-                # path). A short catheter-only move does not make it: 0.2 mm alignments did
-                # not move the tip at all (the insertion's play and compliance), and holding
-                # at the threshold left the point 0.35-0.49 mm short (converged there)
-                if distance <= s.align_threshold + s.align_waypoint_allowance - ALIGN_MARGIN_M:
-                    return None
+            if not path:
+                if toward and abs(full) > abs(to_go) >= ALIGN_MIN_MOVE_M:
+                    return to_go
+                return full
+            room = abs(to_go) - short if toward else -math.inf
+            if room >= ALIGN_MIN_MOVE_M:
+                return math.copysign(min(abs(full), room), full)
+            # a waypoint near (closer than the approach along the robot, or within
+            # early_align_beyond) is reached first and the alignment waits until it is passed,
+            # the lead meanwhile up to align_waypoint_allowance past the threshold (the
+            # problem's lead bound on a path). A short catheter-only move does not make the
+            # arrival: 0.2 mm alignments did not move the tip at all (the insertion's play and
+            # compliance); holding at the threshold left the point 0.35-0.49 mm short
+            # (converged there); a full alignment threw a tip 0.07 mm from its point 3 mm off
+            near = error <= s.early_align_beyond or toward
+            if near and distance <= s.align_threshold + s.align_waypoint_allowance - ALIGN_MARGIN_M:
+                return None
             return full
         if path and toward and abs(lead) >= s.align_waypoint_lead:
             room = abs(to_go) - short
