@@ -218,6 +218,9 @@ PULL_SATURATED = 0.01
 #: Bounds of the growth-efficiency estimate (growth per commanded insertion) and the smallest
 #: executed insertion (m) a sample of it is taken from.
 EFFICIENCY_RANGE = (0.05, 1.5)
+
+#: Cycles after a tendon reversal over which the output's response is read for the play estimate.
+PLAY_RECORD_CYCLES = 4
 EFFICIENCY_MIN_MOVE_M = 0.2e-3
 
 
@@ -614,7 +617,7 @@ class MpcController:
         0.33 mm; the curvature disturbance had meanwhile taken the play for a model error).
         ``w`` is estimated at each reversal (:meth:`_estimate_play`)."""
         if self._reversal is not None:
-            self._estimate_play(report, l, kappa_obs, lead)
+            self._estimate_play(u, l, kappa_obs)
         w = self.play_
         b = u if self._tendon_out is None else self._tendon_out
         self._tendon_out = b = min(max(b, u - w), u + w)
@@ -626,47 +629,51 @@ class MpcController:
     def _through_play(self, move: float, u: float, x0, kappa_obs: float, P: float) -> float:
         """The servo move [m] that moves the drive's output by the planned ``move``: beyond
         the play's far edge when it reverses (the inverse of the play operator), within the
-        per-cycle limit and the tendon's range. A reversal is remembered for the estimate."""
+        per-cycle limit and the tendon's range. A reversal starts a record for the estimate."""
         lim, w, b = self.limits, self.play_, float(x0[1])
         u_new = b + move + math.copysign(w, move)
         u_new = min(max(u_new, lim.tendon_range_m[0]), lim.tendon_range_m[1])
         du = float(np.clip(u_new - u, -lim.tendon_per_cycle_m, lim.tendon_per_cycle_m))
-        self._reversal = None
-        if (self.settings.tendon_play_gain > 0 and self._tendon_side != 0
-                and np.sign(du) != self._tendon_side and math.isfinite(kappa_obs)
+        rev = self._reversal
+        if rev is not None and np.sign(du) != rev["sign"]:
+            self._reversal = None            # turned again before the output moved: no sample
+        elif (rev is None and self.settings.tendon_play_gain > 0 and self._tendon_side != 0
+                and du != 0.0 and np.sign(du) != self._tendon_side and math.isfinite(kappa_obs)
                 and x0[0] >= self.settings.curvature_min_length):
-            self._reversal = {"x0": np.array(x0, float), "u": u, "du": du, "kappa": kappa_obs,
-                              "P": P}
+            self._reversal = {"x0": np.array(x0, float), "u": u, "sign": float(np.sign(du)),
+                              "kappa": kappa_obs, "P": P, "cycles": 0}
         return du
 
-    def _estimate_play(self, report, l: float, kappa_obs: float, lead: float) -> None:
-        """One sample of the play's half-width from the cycle after a reversal: the output move
-        the observed curvature change shows (beyond what the length change explains, through
-        the model's sensitivity to the pull) against the servo's move; what the output did not
-        follow was the dead band, ``2 w``. An output that did not move at all bounds ``w`` from
-        below by half the servo's move."""
-        rev, self._reversal = self._reversal, None
-        executed = float(getattr(getattr(report, "executed", None), "tendon_m", math.nan))
-        if not (math.isfinite(kappa_obs) and math.isfinite(executed)
-                and abs(executed - rev["du"]) <= 1e-6):
+    def _estimate_play(self, u: float, l: float, kappa_obs: float) -> None:
+        """A sample of the play's half-width after a reversal: the output move the observed
+        curvature change shows (beyond what the length change explains, through the model's
+        sensitivity to the pull) against the servo's travel since the reversal; what the output
+        did not follow was the dead band, ``2 w``. While the output has not moved, half the
+        servo's travel bounds ``w`` from below (the record is kept for the next cycles, up to
+        ``PLAY_RECORD_CYCLES``)."""
+        rev = self._reversal
+        rev["cycles"] += 1
+        travel = (u - rev["u"]) * rev["sign"]
+        if (not math.isfinite(kappa_obs) or travel < self.settings.min_move
+                or rev["cycles"] > PLAY_RECORD_CYCLES):
+            self._reversal = None
             return
-        x_prev = rev["x0"]
-        sign = math.copysign(1.0, rev["du"])
-        P, params = rev["P"], self.params
+        x_prev, sign, P, params = rev["x0"], rev["sign"], rev["P"], self.params
         k = self.prediction.curvature
         base = np.array([l, x_prev[1], x_prev[2]])
-        probe = max(abs(rev["du"]), 0.05e-3)
-        pushed = base + np.array([0.0, sign * probe, 0.0])
-        slope = (float(k(pushed, P, params)) - float(k(base, P, params))) / probe
+        probe = max(travel, 0.05e-3)
+        slope = (float(k(base + np.array([0.0, sign * probe, 0.0]), P, params))
+                 - float(k(base, P, params))) / probe
         if not abs(slope) > 1.0:          # 1/m per m of pull: too flat to read the pull off
+            self._reversal = None
             return
         length_part = float(k(base, P, params)) - float(k(x_prev, P, params))
-        followed = (kappa_obs - rev["kappa"] - length_part) / slope
-        followed = float(np.clip(followed, 0.0, abs(rev["du"])))
+        followed = float(np.clip((kappa_obs - rev["kappa"] - length_part) / slope, 0.0, travel))
         if followed > self.settings.min_move:
-            sample = 0.5 * (abs(rev["du"]) - followed)
-        elif 0.5 * abs(rev["du"]) > self.play_:
-            sample = 0.5 * abs(rev["du"])
+            sample = 0.5 * (travel - followed)
+            self._reversal = None
+        elif 0.5 * travel > self.play_:
+            sample = 0.5 * travel            # still in the band: at least this wide
         else:
             return
         self.play_ += self.settings.tendon_play_gain * (min(sample, 2e-3) - self.play_)
