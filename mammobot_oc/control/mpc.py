@@ -734,6 +734,11 @@ class MpcController:
             near = error <= s.early_align_beyond or toward
             if near and distance <= s.align_threshold + s.align_waypoint_allowance - ALIGN_MARGIN_M:
                 return None
+            # as for a target: toward it the alignment stops at its arc length (a full one threw
+            # a tip 1.5 mm short of its point 2 mm past it, and back, on a perturbed twin whose
+            # growth cycles moved the catheter by 0.1 of the insertion)
+            if toward and abs(full) > abs(to_go) >= ALIGN_MIN_MOVE_M:
+                return to_go
             return full
         if path and toward and abs(lead) >= s.align_waypoint_lead:
             room = abs(to_go) - short
