@@ -28,7 +28,7 @@ mpc:
   align_waypoint_short: 0.5 mm  # ... stopping this far (arc length) before the waypoint
   align_waypoint_allowance: 1.5 mm  # a waypoint nearer than that is reached first, the lead up to this past the threshold
   arrive_fraction: 0.3       # the reference's last cycle into a waypoint: at most this of the per-cycle limit
-  tendon_play: 0.1 mm        # tendon drive's play (half-width), compensated: first value of the estimate (PHYSICS 0-0.3 mm)
+  tendon_play: 0 mm          # tendon drive's play (half-width), compensated: first value of its estimate (PHYSICS 0-0.3 mm)
   tendon_play_gain: 0.5      # its estimate from the curvature's response at each tendon reversal (0: fixed)
   tendon_phase: low
   fallback: plan             # a late/failed/rejected solve: the previous plan's next move

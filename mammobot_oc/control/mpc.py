@@ -127,7 +127,7 @@ class MpcSettings(ParamSet):
     arrive_fraction: float = param(0.3, "1", "the reference's last cycle into a path's waypoint "
                                    "moves at most this fraction of the per-cycle limit",
                                    bounds=(0.0, 1.0), open_lower=True)
-    tendon_play: float = param(0.1e-3, "m", "half-width of the tendon drive's play (backlash): "
+    tendon_play: float = param(0.0, "m", "half-width of the tendon drive's play (backlash): "
                                "the first value of its estimate, which the tendon commands "
                                "compensate", bounds=(0.0, 2e-3), source="PHYSICS 0-0.3 mm",
                                edge_unit="mm")
@@ -416,6 +416,8 @@ class MpcController:
         x0 = np.array([l, d, lead if math.isfinite(lead) else 0.0])
         self._update_drift(lead, l_exec)
         P = self._pressure(report)
+        # what a tendon command needs to cross the play (_command, for the plan and its fallback)
+        self._play_ctx = (u, x0.copy(), kappa_obs, P)
         params = self.params
         info: dict[str, Any] = {"solver": s.solver, "l_m": x0[0], "l_exec_m": l_exec,
                                 "d_m": x0[1], "pressure_pa": P, "fallback_reason": "",
@@ -488,9 +490,15 @@ class MpcController:
         # the growth efficiency of the direction the catheter must move to reach the target
         l_target = cc_config(float(position[0]), float(position[1]))[0]
         eta = self.efficiency_["grow" if l_target >= l else "retract"]
+        # the drive's output (the state's d) reaches the tendon range's ends less the play: the
+        # servo stops at the ends (a plan for more pull than that held the tip short, settled)
+        limits_m = dataclasses.replace(self.bounds, tendon_range_m=self._output_range())
+        if target.preview is not None and len(target.preview) > 0:
+            limits_m = dataclasses.replace(limits_m, align_threshold_m=s.align_threshold
+                                           + s.align_waypoint_allowance)
         ref_model, ramp_states = ramp_reference(self.prediction, x0, np.array(targets) - w,
                                                 horizon=s.horizon, pressure_pa=P,
-                                                model_params=params, bounds=self.bounds,
+                                                model_params=params, bounds=limits_m,
                                                 return_states=True, curvature_offset=w_k,
                                                 eta=eta, arrive_fraction=s.arrive_fraction)
         reference = ref_model + w
@@ -499,10 +507,6 @@ class MpcController:
                                     model_params=params, rho=self.lead_drift_,
                                     weights=self.weights, travel_offset_m=travel - l / eta,
                                     curvature_disturbance=w_k, eta=eta)
-        limits_m = self.bounds
-        if target.preview is not None and len(target.preview) > 0:
-            limits_m = dataclasses.replace(limits_m, align_threshold_m=s.align_threshold
-                                           + s.align_waypoint_allowance)
         bounds = self.problem.bounds(limits_m, x0, estimate_offset_m=travel - l_exec)
         c0 = time.process_time()
         sol = self.problem.solve(p, bounds, guess_states=ramp_states, timer=self.timer)
@@ -555,6 +559,7 @@ class MpcController:
         du_l, du_d = (float(v) for v in np.asarray(move, float).ravel()[:2])
         du_l = 0.0 if abs(du_l) < s.min_move else float(np.clip(du_l, -lim.insert_per_cycle_m,
                                                                  lim.insert_per_cycle_m))
+        u, x0, kappa_obs, P = self._play_ctx
         du_d = 0.0 if abs(du_d) < s.min_move else self._through_play(du_d, u, x0, kappa_obs, P)
         info.update(move_insert_mm=1e3 * du_l, move_tendon_mm=1e3 * du_d,
                     tendon_out_mm=1e3 * x0[1], tendon_play_mm=1e3 * self.play_)
@@ -601,11 +606,18 @@ class MpcController:
             return None
         tgt = np.asarray(target.position, float)
         l_star, kappa_star = cc_config(float(tgt[0]), float(tgt[1]))
-        lo_d, hi_d = self.limits.tendon_range_m
+        lo_d, hi_d = self._output_range()
         k = [float(self.prediction.curvature(np.array([l_star, d, x0[2]]), P, params))
              for d in (lo_d, hi_d)]
         lo, hi = kappa_star - max(k), kappa_star - min(k)
         return (lo, hi) if lo <= hi else None
+
+    def _output_range(self) -> tuple[float, float]:
+        """The range of the tendon drive's output [m]: the servo's range less the play at each
+        end (pulled to the servo's end, the output stops the play's half-width short of it)."""
+        lo, hi = self.limits.tendon_range_m
+        w = min(self.play_, 0.25 * (hi - lo))
+        return lo + w, hi - w
 
     def _play_output(self, u: float, report, l: float, kappa_obs: float, lead: float) -> float:
         """The tendon drive's output behind its play [m], the state the prediction bends with.
