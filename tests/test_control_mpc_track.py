@@ -81,6 +81,32 @@ def test_ramp_reference_arrives_slowly_at_a_waypoint_and_passes_through_it(m2_pr
         ramp_reference(m2_prediction, x0, points, arrive_fraction=0.0, **kw)
 
 
+def test_a_target_out_of_the_tendons_reach_is_not_shifted_onto(m2_prediction):
+    # a tip the model reaches, and one further out and lower: the first is met exactly
+    # (the segment is shifted onto it), the second ends at the model's tip of the clipped
+    # configuration (the target's arc length, the tendon at its end) and is reported
+    x0 = np.array([0.03, 0.5e-3, 0.0])
+    kw = dict(horizon=120, pressure_pa=4e3, model_params=M2_PARAMS, bounds=RIG)
+    near = np.array([0.010, 0.045])
+    report: dict = {}
+    ref = ramp_reference(m2_prediction, x0, near, report=report, **kw)
+    np.testing.assert_allclose(ref[-1], near, atol=1e-12)
+    assert report == {"unreachable": []}
+    l_far = cc_config(0.040, 0.020)[0]
+    at_end = np.asarray(m2_prediction.tip_disturbed(np.array([l_far, RIG.tendon_range_m[1], 0.0]),
+                                                    4e3, np.array(M2_PARAMS), 0.0)).ravel()
+    far = np.array([0.040, 0.020])
+    assert np.linalg.norm(at_end - far) > 2e-3        # out of reach indeed (3.9 mm)
+    ref = ramp_reference(m2_prediction, x0, far, report=report, **kw)
+    assert report == {"unreachable": [0]}
+    np.testing.assert_allclose(ref[-1], at_end, atol=1e-12)
+    # a path: only the out-of-reach point is reported, the reachable one is still met
+    ref = ramp_reference(m2_prediction, x0, np.array([near, far]), report=report, **kw)
+    assert report == {"unreachable": [1]}
+    hit = int(np.argmin(np.linalg.norm(ref - near, axis=1)))
+    np.testing.assert_allclose(ref[hit], near, atol=1e-12)
+
+
 # ----------------------------------------------------------------------- tendon play
 class PlayRig(ModelRig):
     """:class:`ModelRig` whose tendon drive has a play of half-width ``play_m``: the plant bends

@@ -250,7 +250,8 @@ class MpcController:
                   "disturbance_x_mm", "disturbance_y_mm", "disturbance_kappa_per_m",
                   "eta_grow", "eta_retract", "lead_drift", "l_m", "l_exec_m", "d_m",
                   "pressure_pa", "move_insert_mm", "move_tendon_mm", "fallback_to", "plan_age",
-                  "plan_rejected", "kappa_windup_per_m", "tendon_out_mm", "tendon_play_mm")
+                  "plan_rejected", "kappa_windup_per_m", "tendon_out_mm", "tendon_play_mm",
+                  "out_of_reach")
 
     def __init__(self, model: ControlModel, settings: MpcSettings | None = None, *,
                  name: str = "mpc", timer: Callable[[], float] = time.perf_counter,
@@ -496,11 +497,16 @@ class MpcController:
         if target.preview is not None and len(target.preview) > 0:
             limits_m = dataclasses.replace(limits_m, align_threshold_m=s.align_threshold
                                            + s.align_waypoint_allowance)
+        ramp: dict = {}
         ref_model, ramp_states = ramp_reference(self.prediction, x0, np.array(targets) - w,
                                                 horizon=s.horizon, pressure_pa=P,
                                                 model_params=params, bounds=limits_m,
                                                 return_states=True, curvature_offset=w_k,
-                                                eta=eta, arrive_fraction=s.arrive_fraction)
+                                                eta=eta, arrive_fraction=s.arrive_fraction,
+                                                report=ramp)
+        # the target itself out of the corrected model's reach: the reference stops at the
+        # nearest tip the tendon range allows at the target's arc length (logged)
+        info["out_of_reach"] = int(0 in ramp["unreachable"])
         reference = ref_model + w
         travel = float(report.insert_travel_m)
         p = self.problem.parameters(disturbance_m=w, reference_m=reference, pressure_pa=P,

@@ -543,9 +543,14 @@ _CC_INVERSE = None
 def target_configuration(prediction: PredictionModel, target_m, *, pressure_pa: float,
                          model_params, bounds: MpcBounds, fallback_d: float = 0.0,
                          delta_s_m: float = 0.0,
-                         curvature_offset: float = 0.0) -> tuple[float, float]:
+                         curvature_offset: float = 0.0,
+                         report: dict | None = None) -> tuple[float, float]:
     """``(l*, d*)`` [m] of a tip: inverse CC (eq. 17, consistent) and the model's inverse at the
-    curvature the model must give, ``kappa* - curvature_offset`` (the disturbance estimate)."""
+    curvature the model must give, ``kappa* - curvature_offset`` (the disturbance estimate).
+
+    Both are clipped to the bounds' ranges; ``report`` (a dict), if given, gets ``clipped_d``:
+    whether the model's ``d*`` lay beyond the tendon range (the tip is out of the corrected
+    model's reach at that arc length)."""
     global _CC_INVERSE
     from ..models import cc_inverse_function
     if _CC_INVERSE is None:
@@ -565,7 +570,13 @@ def target_configuration(prediction: PredictionModel, target_m, *, pressure_pa: 
         d_star = l_star - l_t0 if np.isfinite(l_t0) else fallback_d
     except RuntimeError:
         d_star = fallback_d
+    if report is not None:
+        report["clipped_d"] = bool(d_star < lo_d - _CLIP_TOL_M or d_star > hi_d + _CLIP_TOL_M)
     return l_star, min(max(d_star, lo_d), hi_d)
+
+
+#: A model ``d*`` this far beyond the tendon range counts as out of reach (a servo tick is ~5 um).
+_CLIP_TOL_M = 1e-6
 
 
 def _arrival_fractions(cycles: float, arrive: float) -> np.ndarray:
@@ -583,7 +594,7 @@ def _arrival_fractions(cycles: float, arrive: float) -> np.ndarray:
 def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int,
                    pressure_pa: float, model_params, bounds: MpcBounds,
                    return_states: bool = False, curvature_offset: float = 0.0,
-                   eta: float = 1.0, arrive_fraction: float = 1.0):
+                   eta: float = 1.0, arrive_fraction: float = 1.0, report: dict | None = None):
     """A reachable reference toward one target or through a previewed path: ``(N + 1, 2)`` [m].
 
     ``targets_m``: one tip ``(2,)`` or several ``(M, 2)`` (the target and the points after it).
@@ -610,6 +621,16 @@ def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int
     size of that cycle's move (on the sim rig's square, 35 % of a 0.5 mm step: the growth per
     commanded insertion changes from cycle to cycle); arriving slowly costs at most one cycle per
     point.
+
+    A target whose configuration the tendon range clips (the corrected model cannot bend that
+    far at the target's arc length) is not shifted onto: its segment ends at the model's tip of
+    the clipped configuration, the nearest the model can reach at that arc length. Shifted, the
+    reference asked for a tip the tendon cannot give, and the only axis left, the insertion, was
+    driven to whatever the model said bent more: on a twin whose workspace ends before the
+    circle's side, the plan retracted the catheter 35 mm (a shorter catheter at the same pull
+    bends more in the model) and left the tip 20-40 mm off, where holding the target's arc
+    length at full pull leaves it 1-5 mm off. ``report`` (a dict), if given, gets
+    ``unreachable``: the indices of such targets.
     """
     if not 0.0 < float(arrive_fraction) <= 1.0:
         raise MpcError(f"ramp_reference: arrive_fraction must be in (0, 1], got {arrive_fraction!r}")
@@ -622,15 +643,19 @@ def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int
     start = x0[:2].copy()
     slots = N + 1
     k = 0
+    unreachable = []
     for i, target in enumerate(targets):
+        clip: dict = {}
         l_star, d_star = target_configuration(prediction, target, pressure_pa=pressure_pa,
                                               model_params=p, bounds=bounds,
                                               fallback_d=float(start[1]),
-                                              curvature_offset=curvature_offset)
+                                              curvature_offset=curvature_offset, report=clip)
         end = np.array([l_star, d_star])
         end_tip = np.asarray(prediction.tip_disturbed(np.array([l_star, d_star, x0[2]]),
                                                       pressure_pa, p, curvature_offset)).ravel()
-        offset = target - end_tip
+        offset = np.zeros(2) if clip["clipped_d"] else target - end_tip
+        if clip["clipped_d"]:
+            unreachable.append(i)
         delta = end - start
         cycles = max(abs(delta[0]) / (eta * bounds.insert_per_cycle_m),
                      abs(delta[1]) / bounds.tendon_per_cycle_m, 1e-12)
@@ -653,4 +678,6 @@ def ramp_reference(prediction: PredictionModel, x0_m, targets_m, *, horizon: int
     tips = np.asarray(prediction.tip_disturbed.map(slots)(
         full.T, pressure_pa, np.tile(p.reshape(-1, 1), (1, slots)), curvature_offset)).T
     reference = tips + np.array(offsets[:slots])
+    if report is not None:
+        report["unreachable"] = unreachable
     return (reference, full) if return_states else reference
