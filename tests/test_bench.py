@@ -45,6 +45,17 @@ def test_shipped_bench_file_loads_and_overrides_apply():
         load_bench_config(sample=3)
 
 
+def test_the_shipped_perturbed_bench_names_files_that_exist():
+    from mammobot_oc import resources
+    config = load_bench_config(resources.path("controllers/bench-perturbed.yaml"))
+    assert list(config.controllers) == ["switching", "mpc"]
+    assert list(config.protocols) == ["target", "square"] and config.samples == 20
+    for name in ("targets", "protocols_file", "perturbations"):
+        assert Path(getattr(config, name)).is_file(), name
+    assert len(pd.read_csv(config.targets)) == 2
+    assert len(bench_runs(config)) == 2 * 2 * 20
+
+
 def test_a_bad_bench_key_is_one_line_naming_file_and_key(tmp_path, capsys):
     bad = tmp_path / "bench.yaml"
     bad.write_text("bench:\n  controllers: [switching]\n  samplez: 3\n")
