@@ -183,6 +183,20 @@ def test_retraction_mirrors_and_small_requests_scale():
                                [10 * DEG, 5 * DEG, 2.5 * DEG], rtol=1e-12)
 
 
+def test_a_growth_cycle_clipped_by_the_channel_says_so():
+    # the catheter far from its end, the active channel a few degrees from its own: the cycle is
+    # scaled to what the channel has left, and the note gives both axes' angles and ranges
+    rig = RigConfig()
+    chan = rig.channel.max_angle
+    start = AxisAngles(insert=300 * DEG, channel=chan - 5 * DEG)
+    plan = plan_cycle(Command("grow", FULL), start, rig)
+    assert plan.saturated == ("insert",)
+    np.testing.assert_allclose(plan.phases[0].goals.channel, chan, rtol=1e-12)
+    (note,) = [n for n in plan.notes if "beyond their limits" in n]
+    assert "insert 300.00 deg" in note and f"channel {math.degrees(chan) - 5:.2f} deg" in note
+    assert "cycle scaled to 0.500" in note
+
+
 def test_tendon_moves_in_the_phase_asked_and_steering_only():
     rig = RigConfig()
     pull = 1e-3

@@ -237,10 +237,13 @@ def plan_cycle(command: Command, start: AxisAngles, config: RigConfig) -> CycleP
     s = fraction(moves)
     if s < 1.0 - _REL_TOL:          # (a shortfall of float rounding is applied, not flagged)
         which = "growth" if sign > 0 else "retraction"
+        at = [f"insert {math.degrees(start.insert):.2f} deg in "
+              f"[{math.degrees(ins.min_angle):g}, {math.degrees(ins.max_angle):g}]"]
+        if chan.enabled:
+            at.append(f"channel {math.degrees(start.channel):.2f} deg in "
+                      f"[{math.degrees(chan.min_angle):g}, {math.degrees(chan.max_angle):g}]")
         planner.limit("insert", f"a {which} cycle would move the catheter/channel beyond their limits "
-                                f"(insert {math.degrees(start.insert):.2f} deg in "
-                                f"[{math.degrees(ins.min_angle):g}, {math.degrees(ins.max_angle):g}]); "
-                                f"cycle scaled to {s:.3f}")
+                                f"({'; '.join(at)}); cycle scaled to {s:.3f}")
     d_in1, d_in2, d_feed = s * d_in1, s * d_in2, s * d_feed
     insert_high, insert_low = start.insert + d_in1, start.insert + d_in1 + d_in2
     if stops_at_zero:
